@@ -1,0 +1,233 @@
+"""The cell configuration (YAML), validated with pydantic.
+
+Units: metres and radians unless a field's name says otherwise (``_deg``, ``_mm``, ``_s``).
+Poses are UR ``[x, y, z, rx, ry, rz]``. Unknown fields are errors, and every error names the
+file and the dotted field (``ConfigError``).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Literal, Optional, Union
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from cellcal.errors import ConfigError
+
+PoseList = list[float]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+def _check_pose(v: list[float]) -> list[float]:
+    if len(v) != 6 or not all(math.isfinite(x) for x in v):
+        raise ValueError("a pose is 6 finite numbers [x, y, z, rx, ry, rz] (m, rad)")
+    return v
+
+
+class PlaneConfig(_Strict):
+    kind: Literal["plane"]
+    normal: list[float] = Field(min_length=3, max_length=3)
+    offset: float
+
+    @field_validator("normal")
+    @classmethod
+    def _nonzero(cls, v):
+        if math.hypot(*v) < 1e-12:
+            raise ValueError("the normal must not be zero")
+        return v
+
+
+class SphereConfig(_Strict):
+    kind: Literal["sphere"]
+    center: list[float] = Field(min_length=3, max_length=3)
+    radius: float = Field(gt=0)
+    radius_known: bool = True
+
+
+ReferenceConfig = Union[PlaneConfig, SphereConfig]
+
+
+class RobotConfig(_Strict):
+    driver: Literal["sim", "ur"] = "sim"
+    model: str = "UR5e"
+    host: str = "127.0.0.1"
+    repeatability_m: float = Field(3e-5, ge=0, description="one-sigma flange position noise")
+    repeatability_rad: float = Field(2e-5, ge=0, description="one-sigma flange orientation noise")
+    settle_packets: int = Field(5, ge=1)
+
+
+class SensorConfig(_Strict):
+    kind: Literal["point", "stripe", "cloud"]
+    driver: Literal["sim", "serial", "modbus"] = "sim"
+    profile: Optional[str] = None
+    port: Optional[str] = None
+    device_id: int = 1
+    noise_m: float = Field(1e-5, ge=0)
+    range_m: tuple[float, float] = (0.05, 0.5)
+    fov_deg: float = Field(30.0, gt=0, lt=180)
+    points: int = Field(10, ge=1)
+    averaging: int = Field(1, ge=1)
+    timeout_s: float = Field(1.0, gt=0)
+
+    @model_validator(mode="after")
+    def _profile_needed(self):
+        if self.driver != "sim" and (self.profile is None or self.port is None):
+            raise ValueError(f"driver '{self.driver}' needs 'profile' and 'port'")
+        if not 0 <= self.range_m[0] < self.range_m[1]:
+            raise ValueError("range_m is [near, far] with 0 <= near < far")
+        return self
+
+
+class CalibratedTool(_Strict):
+    pose: PoseList
+    time: str
+    rms_m: Optional[float] = None
+    source: Optional[str] = None
+
+    _pose = field_validator("pose")(classmethod(lambda cls, v: _check_pose(v)))
+
+
+class ToolConfig(_Strict):
+    initial: PoseList = Field(description="first guess of the unknown sensor pose")
+    calibrated: Optional[CalibratedTool] = None
+    history: list[CalibratedTool] = Field(default_factory=list)
+
+    _pose = field_validator("initial")(classmethod(lambda cls, v: _check_pose(v)))
+
+
+class HomeConfig(_Strict):
+    q: Optional[list[float]] = Field(None, min_length=6, max_length=6)
+    flange: Optional[PoseList] = None
+
+    @model_validator(mode="after")
+    def _one(self):
+        if self.q is None and self.flange is None:
+            raise ValueError("give the home pose as joints 'q' (rad) or as a 'flange' pose")
+        if self.flange is not None:
+            _check_pose(self.flange)
+        return self
+
+
+class WorkspaceBox(_Strict):
+    min: list[float] = Field(min_length=3, max_length=3)
+    max: list[float] = Field(min_length=3, max_length=3)
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        if any(a >= b for a, b in zip(self.min, self.max)):
+            raise ValueError("workspace 'min' must be below 'max' on every axis")
+        return self
+
+
+class LimitsConfig(_Strict):
+    speed_m_s: float = Field(0.1, gt=0, le=1.0)
+    accel_m_s2: float = Field(0.5, gt=0, le=5.0)
+    joint_speed_rad_s: float = Field(0.5, gt=0, le=3.2)
+    joint_accel_rad_s2: float = Field(1.0, gt=0, le=10.0)
+    workspace: WorkspaceBox = Field(description="box for the flange position, base frame, m")
+    min_singularity: float = Field(0.02, ge=0, description="smallest allowed manipulability")
+
+
+class PlanConfig(_Strict):
+    poses: int = Field(15, ge=3)
+    candidates: int = Field(2000, ge=10)
+    tilt_deg: float = Field(25.0, ge=0, le=80)
+    roll_deg: float = Field(60.0, ge=0, le=180)
+    standoff_m: float = Field(0.03, ge=0)
+    seed: int = 0
+    target_std_mm: float = Field(0.05, gt=0)
+    target_std_deg: float = Field(0.02, gt=0)
+
+
+class TolerancesConfig(_Strict):
+    position_std_mm: float = Field(0.1, gt=0, description="largest acceptable one-sigma, mm")
+    orientation_std_deg: float = Field(0.05, gt=0)
+    rms_mm: float = Field(0.1, gt=0, description="largest acceptable solve rms, mm")
+    verify_rms_mm: float = Field(0.2, gt=0, description="verify passes below this rms, mm")
+    verify_max_mm: float = Field(0.6, gt=0)
+    verify_poses: int = Field(8, ge=3)
+
+
+class SimulationConfig(_Strict):
+    """The truth of the simulated world (sim drivers and emulators)."""
+
+    seed: int = 1
+    sensor_pose: PoseList
+    reference: ReferenceConfig = Field(discriminator="kind")
+    spike_rate: float = Field(0.0, ge=0, le=1)
+    dropout_rate: float = Field(0.0, ge=0, le=1)
+    quantum_m: float = Field(0.0, ge=0)
+
+    _pose = field_validator("sensor_pose")(classmethod(lambda cls, v: _check_pose(v)))
+
+
+class CellConfig(_Strict):
+    name: str
+    mount: Literal["flange", "cell"]
+    robot: RobotConfig
+    sensor: SensorConfig
+    reference: ReferenceConfig = Field(discriminator="kind")
+    tool: ToolConfig
+    home: HomeConfig
+    limits: LimitsConfig
+    plan: PlanConfig = Field(default_factory=PlanConfig)
+    tolerances: TolerancesConfig = Field(default_factory=TolerancesConfig)
+    simulation: Optional[SimulationConfig] = None
+
+
+def _field_path(loc: tuple) -> str:
+    parts = []
+    for p in loc:
+        if isinstance(p, int):
+            parts.append(f"[{p}]")
+        elif p in ("plane", "sphere"):  # discriminator tags
+            continue
+        else:
+            parts.append(("." if parts else "") + str(p))
+    return "".join(parts)
+
+
+def validation_error_to_config_error(path: str, err: ValidationError) -> ConfigError:
+    """The first pydantic error as a ``ConfigError`` naming the file and the dotted field."""
+    first = err.errors()[0]
+    field = _field_path(first["loc"])
+    msg = first["msg"]
+    if first["type"] == "extra_forbidden":
+        msg = "unknown field"
+    elif first["type"] == "missing":
+        msg = "missing field"
+    more = len(err.errors()) - 1
+    if more:
+        msg += f" (and {more} more problem{'s' if more > 1 else ''})"
+    return ConfigError(path, field, msg)
+
+
+def load_yaml(path: str | Path) -> dict:
+    """Read a YAML mapping; a missing file or a YAML syntax error names the file."""
+    path = str(path)
+    try:
+        with open(path, encoding="utf-8") as f:
+            data = yaml.safe_load(f)
+    except FileNotFoundError:
+        raise ConfigError(path, None, "no such file") from None
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark else ""
+        raise ConfigError(path, None, f"not valid YAML{where}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(path, None, "expected a mapping at the top level")
+    return data
+
+
+def load_cell(path: str | Path) -> CellConfig:
+    """Load and validate a cell config; errors name the file and field."""
+    data = load_yaml(path)
+    try:
+        return CellConfig.model_validate(data)
+    except ValidationError as e:
+        raise validation_error_to_config_error(str(path), e) from None

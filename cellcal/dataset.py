@@ -1,0 +1,341 @@
+"""The cellcal dataset, version 1 (``shared/spec/dataset.md``): JSON Lines, header then samples.
+
+Units: metres and radians. Poses are UR ``[x, y, z, rx, ry, rz]``; points ``[x, y, z]`` in the
+sensor frame. Reading is strict: anything that is not the format raises ``DatasetError`` naming
+the file, the line (1-based) and the field. A last line cut off mid-write is skipped and reported
+in ``Dataset.warnings``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Optional
+
+import numpy as np
+
+from cellcal.errors import DatasetError
+from cellcal.geometry import Pose
+from cellcal.references import Plane, Reference, Sphere
+
+FORMAT = "cellcal-dataset"
+VERSION = 1
+HOLDABLE = ("position", "orientation", "reference")
+SENSOR_KINDS = ("point", "stripe", "cloud")
+
+
+@dataclass
+class Sample:
+    """One robot pose with the points seen there. ``points`` is (N, 3), sensor frame, m."""
+
+    flange: Pose
+    points: np.ndarray
+    q: Optional[list[float]] = None
+    t: Optional[str] = None
+    id: Any = None
+    extra: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        d: dict[str, Any] = {"flange": _floats(self.flange.as_ur()),
+                             "points": [_floats(p) for p in np.asarray(self.points).reshape(-1, 3)]}
+        if self.q is not None:
+            d["q"] = _floats(self.q)
+        if self.t is not None:
+            d["t"] = self.t
+        if self.id is not None:
+            d["id"] = self.id
+        d.update(self.extra)
+        return d
+
+
+@dataclass
+class Header:
+    mount: str
+    sensor: dict
+    reference: Reference
+    initial: Pose
+    hold: list[str] = field(default_factory=list)
+    robot: Optional[dict] = None
+    noise: Optional[dict] = None
+    created: Optional[str] = None
+    truth: Optional[dict] = None
+
+    def to_dict(self) -> dict:
+        d: dict[str, Any] = {"format": FORMAT, "version": VERSION, "mount": self.mount,
+                             "sensor": self.sensor, "reference": self.reference.to_dict(),
+                             "initial": _floats(self.initial.as_ur())}
+        for key in ("hold", "robot", "noise", "created", "truth"):
+            value = getattr(self, key)
+            if value:
+                d[key] = value
+        return d
+
+
+@dataclass
+class Dataset:
+    header: Header
+    samples: list[Sample]
+    path: str = "<memory>"
+    warnings: list[str] = field(default_factory=list)
+
+
+def _floats(v) -> list[float]:
+    return [float(x) for x in np.asarray(v, dtype=float).reshape(-1)]
+
+
+# reading ------------------------------------------------------------------------------------
+
+class _Line:
+    """Field checks for one parsed line; every failure names file, line and field."""
+
+    def __init__(self, path: str, lineno: int, obj: dict):
+        self.path, self.lineno, self.obj = path, lineno, obj
+
+    def fail(self, fld: str | None, msg: str) -> DatasetError:
+        return DatasetError(self.path, self.lineno, fld, msg)
+
+    def numbers(self, value: Any, fld: str, n: int | None = None) -> list[float]:
+        if not isinstance(value, list) or not all(
+                isinstance(x, (int, float)) and not isinstance(x, bool) for x in value):
+            raise self.fail(fld, "expected a list of numbers")
+        if n is not None and len(value) != n:
+            raise self.fail(fld, f"expected {n} numbers, got {len(value)}")
+        if not all(math.isfinite(x) for x in value):
+            raise self.fail(fld, "numbers must be finite (no NaN or infinity)")
+        return [float(x) for x in value]
+
+    def pose(self, value: Any, fld: str) -> Pose:
+        return Pose.from_ur(self.numbers(value, fld, 6))
+
+    def required(self, key: str) -> Any:
+        if key not in self.obj:
+            raise self.fail(key, "missing")
+        return self.obj[key]
+
+
+def _parse_reference(line: _Line, value: Any, fld: str) -> Reference:
+    if not isinstance(value, dict):
+        raise line.fail(fld, "expected an object")
+    kind = value.get("kind")
+    if kind == "plane":
+        allowed = {"kind", "normal", "offset"}
+        for k in ("normal", "offset"):
+            if k not in value:
+                raise line.fail(f"{fld}.{k}", "missing")
+        normal = line.numbers(value["normal"], f"{fld}.normal", 3)
+        offset = line.numbers([value["offset"]], f"{fld}.offset", 1)[0]
+        if math.hypot(*normal) < 1e-12:
+            raise line.fail(f"{fld}.normal", "must not be zero")
+        ref: Reference = Plane(normal, offset)
+    elif kind == "sphere":
+        allowed = {"kind", "center", "radius", "radius_known"}
+        for k in ("center", "radius"):
+            if k not in value:
+                raise line.fail(f"{fld}.{k}", "missing")
+        center = line.numbers(value["center"], f"{fld}.center", 3)
+        radius = line.numbers([value["radius"]], f"{fld}.radius", 1)[0]
+        if radius <= 0:
+            raise line.fail(f"{fld}.radius", "must be positive")
+        known = value.get("radius_known", True)
+        if not isinstance(known, bool):
+            raise line.fail(f"{fld}.radius_known", "expected true or false")
+        ref = Sphere(center, radius, known)
+    else:
+        raise line.fail(f"{fld}.kind", f"expected 'plane' or 'sphere', got {kind!r}")
+    unknown = set(value) - allowed
+    if unknown:
+        raise line.fail(f"{fld}.{sorted(unknown)[0]}", "unknown field")
+    return ref
+
+
+def _parse_header(path: str, obj: Any) -> Header:
+    if not isinstance(obj, dict):
+        raise DatasetError(path, 1, None, "the header must be a JSON object")
+    line = _Line(path, 1, obj)
+    if obj.get("format") != FORMAT:
+        raise line.fail("format", f"expected \"{FORMAT}\", got {obj.get('format')!r}: "
+                                  "not a cellcal dataset")
+    version = line.required("version")
+    if not isinstance(version, int) or isinstance(version, bool):
+        raise line.fail("version", f"expected an integer, got {version!r}")
+    if version != VERSION:
+        raise line.fail("version", f"version {version} is not supported (this cellcal reads "
+                                   f"version {VERSION})")
+    mount = line.required("mount")
+    if mount not in ("flange", "cell"):
+        raise line.fail("mount", f"expected 'flange' or 'cell', got {mount!r}")
+    sensor = line.required("sensor")
+    if not isinstance(sensor, dict):
+        raise line.fail("sensor", "expected an object")
+    if sensor.get("kind") not in SENSOR_KINDS:
+        raise line.fail("sensor.kind", f"expected one of {', '.join(SENSOR_KINDS)}, "
+                                       f"got {sensor.get('kind')!r}")
+    if "name" in sensor and not isinstance(sensor["name"], str):
+        raise line.fail("sensor.name", "expected a string")
+    reference = _parse_reference(line, line.required("reference"), "reference")
+    initial = line.pose(line.required("initial"), "initial")
+    hold = obj.get("hold", [])
+    if not isinstance(hold, list) or not all(h in HOLDABLE for h in hold):
+        raise line.fail("hold", f"expected a list of {', '.join(HOLDABLE)}")
+    noise = obj.get("noise")
+    if noise is not None:
+        if not isinstance(noise, dict):
+            raise line.fail("noise", "expected an object")
+        for k, v in noise.items():
+            if k not in ("sensor", "robot_position", "robot_orientation"):
+                raise line.fail(f"noise.{k}", "unknown field")
+            if not isinstance(v, (int, float)) or isinstance(v, bool) or not v >= 0 \
+                    or not math.isfinite(v):
+                raise line.fail(f"noise.{k}", "expected a finite number >= 0")
+    robot = obj.get("robot")
+    if robot is not None and not isinstance(robot, dict):
+        raise line.fail("robot", "expected an object")
+    created = obj.get("created")
+    if created is not None and not isinstance(created, str):
+        raise line.fail("created", "expected an ISO 8601 string")
+    truth = obj.get("truth")
+    if truth is not None:
+        if not isinstance(truth, dict):
+            raise line.fail("truth", "expected an object")
+        if "sensor_pose" in truth:
+            line.pose(truth["sensor_pose"], "truth.sensor_pose")
+        if "reference" in truth:
+            _parse_reference(line, truth["reference"], "truth.reference")
+    known = {"format", "version", "mount", "sensor", "reference", "initial", "hold", "robot",
+             "noise", "created", "truth"}
+    unknown = set(obj) - known
+    if unknown:
+        raise line.fail(sorted(unknown)[0], "unknown field")
+    return Header(mount, sensor, reference, initial, list(hold), robot, noise, created, truth)
+
+
+def _parse_sample(path: str, lineno: int, obj: Any) -> Sample:
+    if not isinstance(obj, dict):
+        raise DatasetError(path, lineno, None, "a sample must be a JSON object")
+    line = _Line(path, lineno, obj)
+    flange = line.pose(line.required("flange"), "flange")
+    raw = line.required("points")
+    if not isinstance(raw, list):
+        raise line.fail("points", "expected a list of points")
+    pts = [line.numbers(p, f"points[{i}]", 3) for i, p in enumerate(raw)]
+    points = np.array(pts, dtype=float).reshape(-1, 3)
+    q = line.numbers(obj["q"], "q", 6) if "q" in obj else None
+    t = obj.get("t")
+    if t is not None and not isinstance(t, str):
+        raise line.fail("t", "expected an ISO 8601 string")
+    sid = obj.get("id")
+    if sid is not None and (not isinstance(sid, (int, str)) or isinstance(sid, bool)):
+        raise line.fail("id", "expected an integer or a string")
+    extra = {k: v for k, v in obj.items() if k not in ("flange", "points", "q", "t", "id")}
+    return Sample(flange, points, q, t, sid, extra)
+
+
+def _loads(path: str, lineno: int, text: str) -> Any:
+    def no_constants(name):  # NaN / Infinity are not JSON
+        raise DatasetError(path, lineno, None, f"{name} is not a finite number")
+    return json.loads(text, parse_constant=no_constants)
+
+
+def read_dataset(path: str | Path) -> Dataset:
+    """Read and check a dataset file. Raises ``DatasetError`` (file, line, field)."""
+    path = str(path)
+    try:
+        with open(path, "rb") as f:
+            raw = f.read()
+    except FileNotFoundError:
+        raise DatasetError(path, None, None, "no such file") from None
+    except OSError as e:
+        raise DatasetError(path, None, None, f"cannot read: {e.strerror}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        lineno = raw[:e.start].count(b"\n") + 1
+        raise DatasetError(path, lineno, None, "not UTF-8 text") from None
+    lines = text.split("\n")
+    ends_with_newline = text.endswith("\n")
+    numbered = [(i + 1, s) for i, s in enumerate(lines) if s.strip()]
+    if not numbered:
+        raise DatasetError(path, 1, None, "empty file: no header")
+    first_no, first = numbered[0]
+    if first_no != 1:
+        raise DatasetError(path, 1, None, "line 1 must be the header")
+    try:
+        header_obj = _loads(path, 1, first)
+    except json.JSONDecodeError as e:
+        raise DatasetError(path, 1, None, f"not JSON ({e.msg}): not a cellcal dataset") from None
+    header = _parse_header(path, header_obj)
+    samples: list[Sample] = []
+    warnings: list[str] = []
+    last_no = numbered[-1][0]
+    for lineno, s in numbered[1:]:
+        try:
+            obj = _loads(path, lineno, s)
+        except json.JSONDecodeError as e:
+            if lineno == last_no and not ends_with_newline:
+                warnings.append(f"{path}, line {lineno}: cut off mid-write ({e.msg}); skipped")
+                continue
+            raise DatasetError(path, lineno, None, f"not JSON ({e.msg})") from None
+        samples.append(_parse_sample(path, lineno, obj))
+    return Dataset(header, samples, path, warnings)
+
+
+# writing ------------------------------------------------------------------------------------
+
+class DatasetWriter:
+    """Appends samples one line at a time, flushed and fsynced, so a dead run keeps every pose.
+
+    ``DatasetWriter.create(path, header)`` starts a new file; ``DatasetWriter.resume(path)``
+    re-opens one for appending (a cut-off last line is removed first).
+    """
+
+    def __init__(self, path: str, fh):
+        self.path = path
+        self._fh = fh
+
+    @classmethod
+    def create(cls, path: str | Path, header: Header) -> "DatasetWriter":
+        path = str(path)
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        fh = open(path, "x", encoding="utf-8")
+        writer = cls(path, fh)
+        writer._write_line(header.to_dict())
+        return writer
+
+    @classmethod
+    def resume(cls, path: str | Path) -> tuple["DatasetWriter", Dataset]:
+        path = str(path)
+        ds = read_dataset(path)
+        if ds.warnings:  # drop the cut-off tail so the next line starts clean
+            with open(path, "rb+") as f:
+                data = f.read()
+                cut = data.rstrip(b"\n").rfind(b"\n") + 1
+                f.truncate(cut)
+        fh = open(path, "a", encoding="utf-8")
+        return cls(path, fh), ds
+
+    def append(self, sample: Sample) -> None:
+        self._write_line(sample.to_dict())
+
+    def _write_line(self, obj: dict) -> None:
+        self._fh.write(json.dumps(obj, allow_nan=False) + "\n")
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
+
+    def close(self) -> None:
+        self._fh.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def write_dataset(path: str | Path, dataset: Dataset) -> None:
+    """Write a whole dataset (header and samples) to a new file."""
+    with DatasetWriter.create(path, dataset.header) as w:
+        for s in dataset.samples:
+            w.append(s)

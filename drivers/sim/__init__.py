@@ -1,0 +1,1 @@
+"""The in-process simulated world: robot, reference objects, sensors (seeded, instant)."""

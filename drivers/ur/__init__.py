@@ -1,0 +1,1 @@
+"""Universal Robots over RTDE (ur_rtde) and a loopback controller emulator."""

@@ -1,0 +1,1 @@
+"""Procedures (calibrate, verify, demo), the engine that runs them, and the assembled CLI."""
