@@ -88,6 +88,8 @@ class CalibratedTool(_Strict):
     time: str
     rms_m: Optional[float] = None
     source: Optional[str] = None
+    reference: Optional[ReferenceConfig] = Field(
+        None, discriminator="kind", description="the reference as solved with this pose")
 
     _pose = field_validator("pose")(classmethod(lambda cls, v: _check_pose(v)))
 
