@@ -1,0 +1,44 @@
+"""``cellcal solve FILE [--json] [--method gls|roebrock2006] [--global-start]``.
+
+Exit status (spec): 0 converged and determined; 3 converged with an unobservable direction;
+2 a file it cannot read; 1 any other failure.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+
+from cellcal.cli.show import print_result
+from cellcal.dataset import read_dataset
+from cellcal.errors import DatasetError
+from cellcal.solver import METHODS, solve
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("solve", help="solve a dataset for the sensor pose and reference")
+    p.add_argument("file", help="dataset (JSON Lines, cellcal-dataset version 1)")
+    p.add_argument("--json", action="store_true", help="print the spec's result object")
+    p.add_argument("--method", choices=METHODS, default="gls",
+                   help="gls (default) or the seed paper's roebrock2006")
+    p.add_argument("--global-start", action="store_true",
+                   help="search all orientations even when the first guess fits")
+    p.set_defaults(handler=run)
+
+
+def run(args) -> int:
+    ds = read_dataset(args.file)
+    for w in ds.warnings:
+        print(f"cellcal solve: warning: {w}", file=sys.stderr)
+    if not any(len(s.points) for s in ds.samples):
+        n = len(ds.samples)
+        raise DatasetError(ds.path, n + 1 if n else 2, "points",
+                           f"{'no samples' if not n else f'none of the {n} samples has a point'}"
+                           ": too few poses to determine anything")
+    result = solve(ds, method=args.method, global_start=args.global_start or None)
+    if args.json:
+        print(json.dumps(result.to_spec_dict()))
+    else:
+        frame = "T_flange_sensor" if ds.header.mount == "flange" else "T_base_sensor"
+        print_result(result, frame)
+    return result.exit_code

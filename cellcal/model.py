@@ -1,0 +1,217 @@
+"""The measurement model: per-point point-to-surface residuals and their analytic Jacobians.
+
+Frames. ``mount == "flange"``: the unknown is ``X = T_flange_sensor`` and the reference stands
+in the base frame; a point is ``p_ref = T_base_flange @ X @ p_sensor``. ``mount == "cell"``: the
+unknown is ``X = T_base_sensor`` and the reference rides on the flange;
+``p_ref = inv(T_base_flange) @ X @ p_sensor``. Both are ``p_ref = A_i @ X @ p_sensor`` with
+``A_i`` the pose's known transform.
+
+Parameters, in this order (held ones left out): sensor position ``dt`` (3, m, along the parent
+frame's axes: flange for ``flange``, base for ``cell``), sensor orientation ``dw`` (3, rad, small
+rotations about the sensor's own axes, ``R <- R @ exp(dw)``), then the reference: a plane's
+normal tilt ``a`` (2, rad, about the tangent axes ``b1, b2``) and offset (m); a sphere's centre
+(3, m) and, when not known, its radius (m).
+
+The robot's error is a right perturbation of the flange pose, ``T_base_flange @ exp(delta)`` with
+``delta = [v (m), w (rad)]``; ``G = d residual / d delta`` feeds the noise model.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cellcal.dataset import Header, Sample
+from cellcal.geometry import Pose, so3_exp
+from cellcal.references import Plane, Reference, Sphere
+
+
+def tangent_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors completing the unit ``n`` to a right-handed frame."""
+    helper = np.array([1.0, 0, 0]) if abs(n[0]) < 0.9 else np.array([0, 1.0, 0])
+    b1 = np.cross(n, helper)
+    b1 /= np.linalg.norm(b1)
+    return b1, np.cross(n, b1)
+
+
+@dataclass(frozen=True)
+class Problem:
+    """What is solved: the mount, the sensor kind, the reference kind and what is held."""
+
+    mount: str
+    sensor_kind: str
+    reference_kind: str
+    radius_free: bool = False
+    hold: frozenset = field(default_factory=frozenset)
+
+    @staticmethod
+    def from_header(header: Header) -> "Problem":
+        ref = header.reference
+        return Problem(header.mount, header.sensor.get("kind", "point"), ref.kind,
+                       isinstance(ref, Sphere) and not ref.radius_known, frozenset(header.hold))
+
+    @property
+    def reference_names(self) -> list[str]:
+        if self.reference_kind == "plane":
+            return ["plane tilt b1", "plane tilt b2", "plane offset"]
+        return ["sphere x", "sphere y", "sphere z"] + (["sphere radius"] if self.radius_free else [])
+
+    @property
+    def all_names(self) -> list[str]:
+        return ["x", "y", "z", "rx", "ry", "rz"] + self.reference_names
+
+    @property
+    def free(self) -> np.ndarray:
+        """Indices into ``all_names`` of the freed parameters."""
+        idx = []
+        if "position" not in self.hold:
+            idx += [0, 1, 2]
+        if "orientation" not in self.hold:
+            idx += [3, 4, 5]
+        if "reference" not in self.hold:
+            idx += list(range(6, len(self.all_names)))
+        return np.array(idx, dtype=int)
+
+    @property
+    def n_params(self) -> int:
+        return len(self.free)
+
+
+@dataclass(frozen=True)
+class State:
+    """The current estimate: sensor pose ``X`` and the reference (in the mount's frame)."""
+
+    X: Pose
+    reference: Reference
+
+
+def retract(problem: Problem, state: State, dx_all: np.ndarray) -> State:
+    """Apply a step given over ``all_names`` (held entries are zero)."""
+    X = Pose(state.X.R @ so3_exp(dx_all[3:6]), state.X.t + dx_all[:3])
+    ref = state.reference
+    d = dx_all[6:]
+    if isinstance(ref, Plane):
+        b1, b2 = tangent_basis(ref.normal)
+        n = so3_exp(d[0] * b1 + d[1] * b2) @ ref.normal
+        ref = Plane(n, ref.offset + d[2])
+    else:
+        radius = ref.radius + (d[3] if problem.radius_free else 0.0)
+        ref = Sphere(ref.center + d[:3], max(radius, 1e-9), ref.radius_known)
+    return State(X, ref)
+
+
+@dataclass
+class Batch:
+    """Samples packed as padded arrays: ``n`` poses, up to ``m`` points each.
+
+    ``A_R (n,3,3)``, ``A_t (n,3)``: the known transform of each pose (see module doc);
+    ``p_s (n,m,3)`` points in the sensor frame; ``mask (n,m)`` True for real points;
+    ``pose_index`` maps rows back to the dataset's samples.
+    """
+
+    A_R: np.ndarray
+    A_t: np.ndarray
+    p_s: np.ndarray
+    mask: np.ndarray
+    pose_index: np.ndarray
+    mount: str
+
+    @staticmethod
+    def from_samples(mount: str, samples: list[Sample]) -> "Batch":
+        rows = [i for i, s in enumerate(samples) if len(s.points)]
+        n = len(rows)
+        m = max((len(samples[i].points) for i in rows), default=0)
+        A_R = np.empty((n, 3, 3))
+        A_t = np.empty((n, 3))
+        p_s = np.zeros((n, m, 3))
+        mask = np.zeros((n, m), dtype=bool)
+        for k, i in enumerate(rows):
+            T = samples[i].flange if mount == "flange" else samples[i].flange.inverse()
+            A_R[k], A_t[k] = T.R, T.t
+            pts = np.asarray(samples[i].points, dtype=float).reshape(-1, 3)
+            p_s[k, :len(pts)] = pts
+            mask[k, :len(pts)] = True
+        return Batch(A_R, A_t, p_s, mask, np.array(rows, dtype=int), mount)
+
+    @property
+    def n_points(self) -> int:
+        return int(self.mask.sum())
+
+    def subset(self, rows: np.ndarray, max_points: int | None = None) -> "Batch":
+        p_s, mask = self.p_s[rows], self.mask[rows]
+        if max_points is not None and p_s.shape[1] > max_points:
+            cols = np.linspace(0, p_s.shape[1] - 1, max_points).round().astype(int)
+            p_s, mask = p_s[:, cols], mask[:, cols]
+        return Batch(self.A_R[rows], self.A_t[rows], p_s, mask, self.pose_index[rows],
+                     self.mount)
+
+
+def points_in_reference_frame(batch: Batch, X: Pose) -> np.ndarray:
+    """``p_ref = A_i @ X @ p_sensor`` for every point, (n, m, 3)."""
+    q = batch.p_s @ X.R.T + X.t                      # in the parent frame of X
+    return np.einsum("nij,nmj->nmi", batch.A_R, q) + batch.A_t[:, None, :]
+
+
+def residuals(batch: Batch, state: State) -> np.ndarray:
+    """Signed point-to-surface distances (n, m), m; padded entries are 0."""
+    p = points_in_reference_frame(batch, state.X)
+    r = state.reference.distance(p.reshape(-1, 3)).reshape(p.shape[:2])
+    return np.where(batch.mask, r, 0.0)
+
+
+def _skew_batch(v: np.ndarray) -> np.ndarray:
+    S = np.zeros(v.shape[:-1] + (3, 3))
+    S[..., 0, 1], S[..., 0, 2] = -v[..., 2], v[..., 1]
+    S[..., 1, 0], S[..., 1, 2] = v[..., 2], -v[..., 0]
+    S[..., 2, 0], S[..., 2, 1] = -v[..., 1], v[..., 0]
+    return S
+
+
+def evaluate(problem: Problem, batch: Batch, state: State, with_noise_jacobian: bool = True):
+    """Residuals ``r (n,m)``, Jacobian ``J (n,m,P_all)`` over ``all_names`` and, optionally,
+    ``G (n,m,6)``: the residuals' derivative by the robot's flange error ``delta``."""
+    X, ref = state.X, state.reference
+    q = batch.p_s @ X.R.T + X.t                                       # (n,m,3) parent of X
+    p = np.einsum("nij,nmj->nmi", batch.A_R, q) + batch.A_t[:, None, :]
+    if isinstance(ref, Plane):
+        grad = np.broadcast_to(ref.normal, p.shape)                   # d r / d p_ref
+        r = p @ ref.normal - ref.offset
+        b1, b2 = tangent_basis(ref.normal)
+        J_ref = np.stack([p @ np.cross(b1, ref.normal), p @ np.cross(b2, ref.normal),
+                          -np.ones(p.shape[:2])], axis=-1)
+    else:
+        diff = p - ref.center
+        dist = np.linalg.norm(diff, axis=-1)
+        grad = diff / np.maximum(dist, 1e-12)[..., None]
+        r = dist - ref.radius
+        cols = [-grad]
+        if problem.radius_free:
+            cols.append(-np.ones(p.shape[:2] + (1,)))
+        J_ref = np.concatenate(cols, axis=-1)
+    g_parent = np.einsum("nmi,nij->nmj", grad, batch.A_R)            # d r / d q
+    J_t = g_parent
+    # d q / d dw = -R [p_s]x  =>  d r / d dw = -(g_parent R) [p_s]x = (R^T g) x p_s ... as row
+    gR = g_parent @ X.R                                               # (n,m,3) in sensor axes
+    J_w = np.cross(batch.p_s, gR)
+    J = np.concatenate([J_t, J_w, J_ref], axis=-1)
+    mask = batch.mask
+    r = np.where(mask, r, 0.0)
+    J = np.where(mask[..., None], J, 0.0)
+    if not with_noise_jacobian:
+        return r, J, None
+    if batch.mount == "flange":
+        # p = T_bf exp(delta) q: d p = R_bf (v + w x q)  => dr/dv = g R_bf, dr/dw = q x (g R_bf)
+        G = np.concatenate([g_parent, np.cross(q, g_parent)], axis=-1)
+    else:
+        # p = exp(-delta) T_fb X p_s: d p = -(v + w x p)  => dr/dv = -g, dr/dw = -(p x g)
+        G = np.concatenate([-grad, -np.cross(p, grad)], axis=-1)
+    G = np.where(mask[..., None], G, 0.0)
+    return r, J, G
+
+
+def ideal_points_jacobian(problem: Problem, state: State, flange: Pose, points_sensor):
+    """Jacobian (m, P_free) and noise Jacobian (m, 6) of one pose's residuals at ``state``."""
+    batch = Batch.from_samples(problem.mount, [Sample(flange, np.asarray(points_sensor))])
+    _, J, G = evaluate(problem, batch, state)
+    return J[0][:, problem.free], G[0]

@@ -1,0 +1,388 @@
+"""Pose plans that excite all six degrees of freedom, checked before anything moves.
+
+From the home pose, candidates are made by moving the sensor relative to the reference about
+the *pivot* (the centroid of the points the sensor sees at home, nominal values):
+
+    T_carrier_sensor = T_carrier_sensor_home @ Tr(c) @ Rot @ Tr(-c - [u, v, ds])
+
+``Rot = exp([a, b, 0]) @ Rz(roll)``: tilts about the sensor's x and y axes (|[a, b]| up to
+``plan.tilt_deg``) and a roll about its z axis (up to ``plan.roll_deg``); ``ds`` changes the
+standoff (up to ``plan.standoff_m``) and ``[u, v]`` moves the pivot across the field of view.
+The carrier is the frame holding the reference: base for ``mount: flange`` (the flange follows
+the sensor), flange for ``mount: cell`` (the flange moves the reference in front of the fixed
+sensor).
+
+Every candidate goes through the checks in this order and is counted under the first it fails
+(``Plan.rejected``): ``unreachable`` (no IK branch), ``joint_limits``, ``singularity``
+(``UrArm.manipulability`` below ``limits.min_singularity``), ``workspace`` (flange position
+outside ``limits.workspace``), ``out_of_range`` (fewer than ``MIN_POINTS[kind]`` rays hit the
+nominal reference with a depth inside the measuring range shrunk by ``RANGE_MARGIN_M``).
+
+Each accepted candidate gets its information matrix over the solver's parameters
+(``cellcal.model``: sensor position m, orientation rad about the sensor axes, then the free
+reference parameters) from the ideal points at the nominal values and the noise model of the
+config (sensor noise reduced by ``sqrt(averaging)``, the robot repeatability correlated over a
+pose's points), ``H_k = J^T Sigma^-1 J``; information adds over poses. Poses are then chosen
+greedily: ``D`` maximises ``log det`` of the total (within the observable subspace), ``E``
+minimises the largest eigenvalue of the sensor pose's covariance scaled by the targets. The
+selection stops once every determined sensor component reaches ``plan.target_std_mm`` /
+``target_std_deg`` (and at least ``min_poses`` are chosen), or at ``plan.poses``. The chosen
+poses are ordered nearest-neighbour in joint space from home.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Optional
+
+import numpy as np
+
+from cellcal.config import CellConfig
+from cellcal.dataset import Header
+from cellcal.errors import PlanError
+from cellcal.geometry import Pose, so3_exp
+from cellcal.kinematics import UrArm
+from cellcal.model import Batch, Problem, State, evaluate
+from cellcal.noise import NoiseModel
+from cellcal.observability import Observability, analyse
+from cellcal.references import Reference, reference_from_dict
+from cellcal.sensor_geometry import Rays, ideal_points_batch, sensor_rays
+
+__all__ = ["PlannedPose", "Plan", "CandidatePool", "plan", "build_pool", "select_greedy",
+           "predict", "CHECKS", "MIN_POINTS"]
+
+CHECKS = ("unreachable", "joint_limits", "singularity", "workspace", "out_of_range")
+MIN_POINTS = {"point": 1, "stripe": 3, "cloud": 6}
+RANGE_MARGIN_M = 0.005
+Q_SEED = np.array([0.0, -1.57, 1.57, -1.57, -1.57, 0.0])
+FOV_USE = 0.7            # share of the half field of view the pivot is moved across
+
+
+@dataclass(frozen=True)
+class PlannedPose:
+    """One pose of a plan: ``T_base_flange`` and the joints ``q`` (rad) that reach it."""
+
+    id: int
+    T_base_flange: Pose
+    q: np.ndarray
+
+    def to_dict(self) -> dict:
+        return {"id": self.id, "flange": [float(x) for x in self.T_base_flange.as_ur()],
+                "q": [float(x) for x in self.q]}
+
+
+@dataclass
+class Plan:
+    """A checked plan and its predicted one-sigma (m, rad; ``None`` where undetermined)."""
+
+    poses: list[PlannedPose]
+    predicted_std_position: list
+    predicted_std_orientation: list
+    unobservable: list                       # cellcal.observability.Direction (``.text``)
+    rejected: dict[str, int]
+    candidates: int
+    accepted: int
+    criterion: str
+    target_met: bool
+    home: PlannedPose
+    observability: Optional[Observability] = field(default=None, repr=False)
+
+    def to_dict(self) -> dict:
+        return {"format": "cellcal-plan", "version": 1,
+                "home": self.home.to_dict(),
+                "poses": [p.to_dict() for p in self.poses],
+                "predicted_std": {"position": self.predicted_std_position,
+                                  "orientation": self.predicted_std_orientation},
+                "unobservable": [u.to_dict() for u in self.unobservable],
+                "rejected": dict(self.rejected), "candidates": self.candidates,
+                "accepted": self.accepted, "criterion": self.criterion,
+                "target_met": self.target_met}
+
+
+@dataclass
+class CandidatePool:
+    """The candidates that passed every check, with their per-pose information matrices."""
+
+    T_base_flange: np.ndarray        # (K, 4, 4)
+    q: np.ndarray                    # (K, 6)
+    information: np.ndarray          # (K, P, P), P = problem.n_params
+    n_points: np.ndarray             # (K,) rays in range
+    problem: Problem
+    rejected: dict[str, int]
+    generated: int
+    home: PlannedPose
+
+
+# nominal setup ------------------------------------------------------------------------------
+
+def _nominal(cell: CellConfig) -> tuple[Pose, Reference]:
+    return Pose.from_ur(cell.tool.initial), reference_from_dict(cell.reference.model_dump())
+
+
+def noise_model(cell: CellConfig) -> NoiseModel:
+    return NoiseModel(cell.sensor.noise_m / np.sqrt(cell.sensor.averaging),
+                      cell.robot.repeatability_m, cell.robot.repeatability_rad)
+
+
+def problem_for(cell: CellConfig) -> Problem:
+    sensor_pose, ref = _nominal(cell)
+    return Problem.from_header(Header(cell.mount, {"kind": cell.sensor.kind}, ref, sensor_pose))
+
+
+def _T_carrier_sensor(mount: str, T_bf: np.ndarray, X: Pose) -> np.ndarray:
+    """(K,4,4) pose of the sensor in the frame that carries the reference."""
+    Xm = X.as_matrix()
+    return T_bf @ Xm if mount == "flange" else np.linalg.inv(T_bf) @ Xm
+
+
+def _T_base_flange(mount: str, T_cs: np.ndarray, X: Pose) -> np.ndarray:
+    Xm = X.as_matrix()
+    return T_cs @ np.linalg.inv(Xm) if mount == "flange" else Xm @ np.linalg.inv(T_cs)
+
+
+def _home(cell: CellConfig, arm: UrArm, T_home: Optional[Pose], q_home) -> PlannedPose:
+    if q_home is not None:
+        q = np.asarray(q_home, dtype=float).reshape(6)
+        return PlannedPose(-1, arm.fk(q) if T_home is None else T_home, q)
+    if T_home is None and cell.home.q is not None:
+        q = np.asarray(cell.home.q, dtype=float)
+        return PlannedPose(-1, arm.fk(q), q)
+    T = T_home if T_home is not None else Pose.from_ur(cell.home.flange)
+    q = arm.ik_nearest(T, Q_SEED)
+    if q is None:
+        raise PlanError(f"home: the {arm.model_name} cannot reach the home flange pose "
+                        f"{np.round(T.as_ur(), 4).tolist()} within its joint limits")
+    return PlannedPose(-1, T, q)
+
+
+def _hits(cell: CellConfig, rays: Rays, ref: Reference, T_cs: np.ndarray):
+    near, far = cell.sensor.range_m
+    margin = min(RANGE_MARGIN_M, 0.1 * (far - near))
+    T_sc = np.linalg.inv(T_cs)
+    return ideal_points_batch(rays, ref, T_sc, (near + margin, far - margin))
+
+
+# candidates ---------------------------------------------------------------------------------
+
+def _motions(cell: CellConfig, pivot: np.ndarray, ref: Reference, n: int,
+             rng: np.random.Generator) -> np.ndarray:
+    """(n, 4, 4) relative motions M of the sensor (see the module doc)."""
+    p = cell.plan
+    tilt, roll = np.radians(p.tilt_deg), np.radians(p.roll_deg)
+    r = tilt * np.sqrt(rng.random(n))
+    phi = rng.uniform(0, 2 * np.pi, n)
+    gamma = rng.uniform(-roll, roll, n)
+    ds = rng.uniform(-p.standoff_m, p.standoff_m, n)
+    depth = max(float(pivot[2]), 1e-3)
+    kind = cell.sensor.kind
+    half = np.radians(cell.sensor.fov_deg) / 2.0
+    across = FOV_USE * depth * np.tan(half)
+    small = 0.5 * ref.radius if ref.kind == "sphere" else 0.05
+    u_max = {"point": small, "stripe": across, "cloud": across}[kind]
+    v_max = {"point": small, "stripe": small if ref.kind == "sphere" else 0.0,
+             "cloud": across}[kind]
+    u = rng.uniform(-u_max, u_max, n)
+    v = rng.uniform(-v_max, v_max, n)
+    M = np.tile(np.eye(4), (n, 1, 1))
+    for k in range(n):
+        Rot = so3_exp([r[k] * np.cos(phi[k]), r[k] * np.sin(phi[k]), 0.0]) @ so3_exp(
+            [0.0, 0.0, gamma[k]])
+        M[k, :3, :3] = Rot
+        M[k, :3, 3] = pivot - Rot @ (pivot + np.array([u[k], v[k], ds[k]]))
+    return M
+
+
+def per_pose_information(problem: Problem, state: State, mount: str, T_bf: np.ndarray,
+                         p_s: np.ndarray, mask: np.ndarray, noise: NoiseModel) -> np.ndarray:
+    """(K, P, P) information of K poses (free parameters), the solver's residual model."""
+    K = len(T_bf)
+    T_a = T_bf if mount == "flange" else np.linalg.inv(T_bf)
+    batch = Batch(T_a[:, :3, :3].copy(), T_a[:, :3, 3].copy(), p_s, mask,
+                  np.arange(K), mount)
+    _, J, G = evaluate(problem, batch, state)
+    J = J[..., problem.free]
+    dinv = np.where(mask, 1.0 / max(noise.sensor_m, 1e-9) ** 2, 0.0)
+    Gs = G * noise.robot_sqrt_cov
+    Jd = J * dinv[..., None]
+    A = np.einsum("nmp,nmq->npq", Jd, J)
+    Kmat = np.eye(6) + np.einsum("nmk,nml->nkl", Gs * dinv[..., None], Gs)
+    B = np.einsum("nmp,nmk->npk", Jd, Gs)
+    return A - B @ np.linalg.solve(Kmat, np.swapaxes(B, 1, 2))
+
+
+def build_pool(cell: CellConfig, *, n_candidates: Optional[int] = None,
+               T_base_flange_home: Optional[Pose] = None, q_home=None,
+               seed: Optional[int] = None) -> CandidatePool:
+    """Generate and check candidates; raises ``PlanError`` for an unknown model or a blind home."""
+    try:
+        arm = UrArm(cell.robot.model)
+    except ValueError as e:
+        raise PlanError(f"robot.model: {e}") from None
+    home = _home(cell, arm, T_base_flange_home, q_home)
+    X, ref = _nominal(cell)
+    rays = sensor_rays(cell.sensor.kind, cell.sensor.points, cell.sensor.fov_deg)
+    kind = cell.sensor.kind
+    T_cs_home = _T_carrier_sensor(cell.mount, home.T_base_flange.as_matrix()[None], X)
+    pts_home, ok_home = _hits(cell, rays, ref, T_cs_home)
+    n_home = int(ok_home.sum())
+    if n_home < MIN_POINTS[kind]:
+        near, far = cell.sensor.range_m
+        raise PlanError(
+            f"home pose cannot see the reference: {n_home} of {len(rays)} rays hit the "
+            f"{ref.kind} within the measuring range {near * 1000:.0f}-{far * 1000:.0f} mm "
+            f"(depth along the sensor's z, nominal tool.initial and reference; "
+            f"{MIN_POINTS[kind]} needed)")
+    pivot = pts_home[0][ok_home[0]].mean(axis=0)
+    n = n_candidates or cell.plan.candidates
+    rng = np.random.default_rng(cell.plan.seed if seed is None else seed)
+    M = _motions(cell, pivot, ref, n, rng)
+    T_cs = T_cs_home[0] @ M
+    T_bf = _T_base_flange(cell.mount, T_cs, X)
+
+    q, reachable, within = arm.ik_nearest_batch(T_bf, home.q)
+    manip = np.where(within, arm.manipulability_batch(q), 0.0)
+    box = cell.limits.workspace
+    pos = T_bf[:, :3, 3]
+    in_box = np.all((pos >= np.array(box.min)) & (pos <= np.array(box.max)), axis=1)
+    pts, ok = _hits(cell, rays, ref, T_cs)
+    seen = ok.sum(axis=1) >= MIN_POINTS[kind]
+    passes = [reachable, within, manip >= cell.limits.min_singularity, in_box, seen]
+    alive = np.ones(n, dtype=bool)
+    rejected: dict[str, int] = {}
+    for name, good in zip(CHECKS, passes):
+        failed = alive & ~good
+        rejected[name] = int(failed.sum())
+        alive &= good
+    idx = np.flatnonzero(alive)
+    problem = problem_for(cell)
+    pts_k = np.where(ok[idx, :, None], pts[idx], 0.0)
+    info = per_pose_information(problem, State(X, ref), cell.mount, T_bf[idx], pts_k,
+                                ok[idx], noise_model(cell))
+    return CandidatePool(T_bf[idx], q[idx], info, ok[idx].sum(axis=1), problem, rejected, n,
+                         home)
+
+
+# prediction and selection -------------------------------------------------------------------
+
+def predict(H: np.ndarray, problem: Problem) -> Observability:
+    """Observability (std, unobservable directions) of a total information matrix."""
+    return analyse(H, problem)
+
+
+def _targets(cell: CellConfig) -> np.ndarray:
+    return np.array([cell.plan.target_std_mm / 1000.0] * 3
+                    + [np.radians(cell.plan.target_std_deg)] * 3)
+
+
+def _meets(obs: Observability, judged: np.ndarray, targets: np.ndarray) -> bool:
+    std = list(obs.std_position) + list(obs.std_orientation)
+    for k in np.flatnonzero(judged):
+        if std[k] is None or std[k] > targets[k]:
+            return False
+    return True
+
+
+def _sensor_rows(problem: Problem) -> np.ndarray:
+    """Positions within the free parameters of the six sensor-pose components (-1 if held)."""
+    rows = -np.ones(6, dtype=int)
+    for j, i in enumerate(problem.free):
+        if i < 6:
+            rows[i] = j
+    return rows
+
+
+def select_greedy(pool: CandidatePool, targets: np.ndarray, max_poses: int,
+                  criterion: str = "D", min_poses: int = 1,
+                  stop_at_target: bool = True) -> tuple[list[int], Observability, bool]:
+    """Greedy optimal design over the pool: ``(chosen indices, prediction, target met)``.
+
+    ``targets`` (6,): one-sigma goals, m then rad, for the sensor pose components.
+    """
+    if criterion not in ("D", "E"):
+        raise ValueError(f"criterion is 'D' or 'E', got {criterion!r}")
+    H = pool.information
+    K, P = H.shape[0], H.shape[1]
+    problem = pool.problem
+    total = H.sum(axis=0)
+    obs_all = analyse(total, problem)
+    judged = np.array([s is not None for s in
+                       list(obs_all.std_position) + list(obs_all.std_orientation)])
+    # observable subspace, Jacobi-scaled for conditioning
+    N = obs_all.null_space
+    if N.shape[1]:
+        Qn, _ = np.linalg.qr(N)
+        U = np.linalg.svd(np.eye(P) - Qn @ Qn.T)[0][:, :P - N.shape[1]]
+    else:
+        U = np.eye(P)
+    Hr = np.einsum("pi,kpq,qj->kij", U, H, U)
+    d = np.sqrt(np.clip(np.diag(Hr.sum(axis=0)), 1e-300, None))
+    Hr = Hr / d[:, None] / d[None, :]
+    r = Hr.shape[1]
+    A = np.eye(r) * (1e-6 / max(K, 1))
+    srows = _sensor_rows(problem)
+    use = [k for k in range(6) if judged[k] and srows[k] >= 0]
+    back = (U / d[None, :])[srows[use]]                       # (s, r): reduced -> sensor
+    tscale = 1.0 / targets[use]
+    chosen: list[int] = []
+    available = np.ones(K, dtype=bool)
+    met = False
+    obs = obs_all
+    while len(chosen) < min(max_poses, K):
+        M = A[None] + Hr
+        if criterion == "D":
+            score = np.linalg.slogdet(M)[1]
+        else:
+            C = np.linalg.inv(M)
+            Cs = np.einsum("si,kij,tj->kst", back * tscale[:, None], C, back * tscale[:, None])
+            score = -np.linalg.eigvalsh(Cs)[:, -1]
+        score = np.where(available, score, -np.inf)
+        best = int(np.argmax(score))
+        chosen.append(best)
+        available[best] = False
+        A = A + Hr[best]
+        obs = analyse(H[chosen].sum(axis=0), problem)
+        met = _meets(obs, judged, targets)
+        if stop_at_target and met and len(chosen) >= min_poses:
+            break
+    return chosen, obs, met
+
+
+def _order(q_home: np.ndarray, q: np.ndarray) -> list[int]:
+    """Nearest-neighbour tour in joint space (largest joint motion) starting from home."""
+    left = list(range(len(q)))
+    order: list[int] = []
+    cur = q_home
+    while left:
+        k = min(left, key=lambda i: float(np.max(np.abs(q[i] - cur))))
+        order.append(k)
+        left.remove(k)
+        cur = q[k]
+    return order
+
+
+def plan(cell: CellConfig, *, T_base_flange_home: Optional[Pose] = None, q_home=None,
+         n_candidates: Optional[int] = None, max_poses: Optional[int] = None,
+         criterion: str = "D", min_poses: int = 6, seed: Optional[int] = None) -> Plan:
+    """A checked, optimally designed plan for ``cell`` (see the module doc).
+
+    Raises ``PlanError`` (unknown robot model, a home that cannot see the reference, too few
+    candidates passing the checks: the counts per check are in the message).
+    """
+    pool = build_pool(cell, n_candidates=n_candidates, T_base_flange_home=T_base_flange_home,
+                      q_home=q_home, seed=seed)
+    n_max = max_poses or cell.plan.poses
+    accepted = len(pool.q)
+    need = min(min_poses, n_max)
+    if accepted < need:
+        why = ", ".join(f"{k.replace('_', ' ')}: {v}" for k, v in pool.rejected.items() if v)
+        raise PlanError(f"too few reachable poses: {accepted} of {pool.generated} candidates "
+                        f"passed the checks, {need} needed (rejected - {why or 'none'}); "
+                        f"widen limits.workspace or reduce plan.tilt_deg / roll_deg / standoff_m")
+    chosen, obs, met = select_greedy(pool, _targets(cell), n_max, criterion,
+                                     min_poses=need)
+    order = _order(pool.home.q, pool.q[chosen])
+    poses = [PlannedPose(i, Pose.from_matrix(pool.T_base_flange[chosen[k]]),
+                         pool.q[chosen[k]].copy()) for i, k in enumerate(order)]
+    return Plan(poses, list(obs.std_position), list(obs.std_orientation),
+                list(obs.unobservable), pool.rejected, pool.generated, accepted, criterion,
+                met, pool.home, obs)

@@ -1,0 +1,176 @@
+"""``solve(dataset)``: the sensor pose and the reference object, estimated together.
+
+Default method ``gls``: per-point point-to-surface residuals, analytic Jacobians, generalised
+least squares with the per-pose noise model (``cellcal.gls``), Levenberg-Marquardt steps on the
+manifold (``cellcal.model.retract``), Huber then Tukey IRLS weights against outliers, noise
+estimated from the data when the header gives none, unobservable directions held and named
+(``cellcal.observability``), and a global start when the first guess is far off
+(``cellcal.starts``). Method ``roebrock2006``: the seed paper's method (``cellcal.roebrock``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from cellcal import gls
+from cellcal.dataset import Dataset
+from cellcal.errors import SolveError
+from cellcal.geometry import Pose
+from cellcal.model import Batch, Problem, State, evaluate, residuals, retract
+from cellcal.noise import NoiseModel
+from cellcal.observability import Observability, analyse
+from cellcal.result import SolveResult
+from cellcal.roebrock import solve_roebrock
+from cellcal.starts import global_candidates
+
+METHODS = ("gls", "roebrock2006")
+
+
+@dataclass
+class LocalFit:
+    state: State
+    weights: np.ndarray
+    noise: NoiseModel
+    obs: Observability
+    cost: float
+    iterations: int
+    converged: bool
+    history: list[float]
+
+
+def _lm(problem: Problem, batch: Batch, state: State, noise: NoiseModel, loss: str,
+        weights: np.ndarray | None, max_iter: int, tol: float = 1e-12, step_tol: float = 1e-2):
+    """Levenberg-Marquardt with IRLS weights re-computed every iteration (unless given)."""
+    free = problem.free
+    lam = 1e-4
+    history = []
+    fixed_weights = weights is not None
+    it = 0
+    converged = False
+    for it in range(1, max_iter + 1):
+        r, J, G = evaluate(problem, batch, state)
+        if not fixed_weights:
+            weights = gls.robust_weights(gls.standardized(r, G, batch.mask, noise), batch.mask, loss)
+        ne = gls.normal_equations(r, J[..., free], G, batch.mask, weights, noise)
+        history.append(ne.cost)
+        accepted = False
+        for _ in range(12):
+            Hd = ne.H + lam * np.diag(np.diag(ne.H))
+            obs_d = analyse(Hd, problem)
+            dx = obs_d.solve_step(ne.g)
+            dx_all = np.zeros(len(problem.all_names))
+            dx_all[free] = dx
+            trial = retract(problem, state, dx_all)
+            r_t, _, G_t = evaluate(problem, batch, trial)
+            c_t = gls.weighted_cost(r_t, G_t, batch.mask, weights, noise)
+            if c_t <= ne.cost:
+                state, accepted = trial, True
+                lam = max(lam / 10.0, 1e-12)
+                break
+            lam *= 10.0
+        if not accepted:
+            converged = True   # no step lowers the cost: at a minimum (to rounding)
+            break
+        # negligible against the parameters' own uncertainty: converged
+        sigma = np.sqrt(np.clip(np.diag(obs_d.covariance), 1e-300, None))
+        if np.max(np.abs(dx) / sigma, initial=0.0) < step_tol or \
+                abs(ne.cost - c_t) <= tol * max(ne.cost, 1e-30):
+            converged = True
+            break
+    return state, weights, history, it, converged
+
+
+def _fit(problem, batch, state, noise, estimate, max_iter=60) -> LocalFit:
+    """Huber stage, Tukey stage, optional noise re-estimation, final covariance."""
+    history: list[float] = []
+    total_it = 0
+    state, w, h, it, _ = _lm(problem, batch, state, noise, "huber", None, max_iter)
+    history += h
+    total_it += it
+    for _ in range(2 if estimate else 1):
+        if estimate:
+            r, _, G = evaluate(problem, batch, state)
+            w_t = gls.robust_weights(gls.standardized(r, G, batch.mask, noise), batch.mask,
+                                     "tukey")
+            noise = gls.estimate_noise(r, G, batch.mask, w_t, noise, problem.n_params)
+        state, w, h, it, conv = _lm(problem, batch, state, noise, "tukey", None, max_iter)
+        history += h
+        total_it += it
+    r, J, G = evaluate(problem, batch, state)
+    w = gls.robust_weights(gls.standardized(r, G, batch.mask, noise), batch.mask, "tukey")
+    if estimate:
+        noise = gls.estimate_noise(r, G, batch.mask, w, noise, problem.n_params)
+    hard = np.where(w > 0, 1.0, 0.0) * batch.mask          # inliers count fully for the cov
+    ne = gls.normal_equations(r, J[..., problem.free], G, batch.mask, hard, noise)
+    return LocalFit(state, w, noise, analyse(ne.H, problem), ne.cost, total_it, conv, history)
+
+
+def plausible(fit: LocalFit, batch: Batch, expected: NoiseModel) -> bool:
+    """A local fit that explains the data about as well as the expected noise allows."""
+    inl = fit.weights > 0.5
+    frac = inl.sum() / max(batch.n_points, 1)
+    r = residuals(batch, fit.state)
+    rms = float(np.sqrt(np.mean(r[inl] ** 2))) if inl.any() else np.inf
+    scale = np.hypot(expected.sensor_m, expected.robot_position_m)
+    return frac >= 0.8 and rms <= 20 * scale + 2e-4
+
+
+def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None,
+          global_start: bool | None = None) -> SolveResult:
+    """Solve a dataset. ``noise`` overrides the header's; ``global_start`` None: when needed."""
+    if method not in METHODS:
+        raise SolveError(f"unknown method '{method}' (one of {', '.join(METHODS)})")
+    header = dataset.header
+    problem = Problem.from_header(header)
+    batch = Batch.from_samples(header.mount, dataset.samples)
+    if batch.n_points == 0:
+        raise SolveError(f"{dataset.path}: no sample has any point: nothing to solve")
+    if method == "roebrock2006":
+        return solve_roebrock(dataset, problem, batch)
+    given = noise or NoiseModel.from_header(header.noise)
+    estimate = given is None
+    prior = given or NoiseModel()
+    state0 = State(header.initial, header.reference)
+    fit = _fit(problem, batch, state0, prior, estimate)
+    used_global = False
+    if global_start or (global_start is None and not plausible(fit, batch, prior)):
+        best = fit
+        for cand in global_candidates(problem, batch, state0, prior):
+            f = _fit(problem, batch, cand, prior, estimate)
+            if _robust_score(f, batch) < _robust_score(best, batch):
+                best = f
+        fit, used_global = best, True
+    return _result(problem, batch, dataset, fit, used_global)
+
+
+def _robust_score(fit: LocalFit, batch: Batch) -> float:
+    """Lower is better: rms of inliers, penalised by the fraction of points rejected."""
+    r = residuals(batch, fit.state)
+    inl = fit.weights > 0.5
+    if not inl.any():
+        return np.inf
+    out_frac = 1.0 - inl.sum() / max(batch.n_points, 1)
+    return float(np.sqrt(np.mean(r[inl] ** 2))) * (1.0 + 20.0 * out_frac)
+
+
+def _result(problem, batch, dataset, fit: LocalFit, used_global: bool) -> SolveResult:
+    r = residuals(batch, fit.state)
+    inl = (fit.weights > 0) & batch.mask
+    vals = r[inl]
+    per_pose = [np.array([]) for _ in dataset.samples]
+    for k, i in enumerate(batch.pose_index):
+        per_pose[i] = r[k, batch.mask[k]]
+    obs = fit.obs
+    converged = fit.converged and bool(np.isfinite(vals).all())
+    msg = "converged" if converged else "did not converge within the iteration limit"
+    return SolveResult(
+        sensor_pose=fit.state.X, reference=fit.state.reference, converged=converged,
+        iterations=fit.iterations,
+        rms=float(np.sqrt(np.mean(vals ** 2))) if vals.size else float("nan"),
+        max_abs=float(np.abs(vals).max()) if vals.size else float("nan"),
+        std_position=obs.std_position, std_orientation=obs.std_orientation,
+        unobservable=obs.unobservable, outliers=int((batch.mask & ~inl).sum()),
+        method="gls", noise=fit.noise, history=fit.history, residuals_per_pose=per_pose,
+        message=msg, covariance=obs.covariance, global_start=used_global)

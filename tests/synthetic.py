@@ -1,0 +1,149 @@
+"""Synthetic datasets for the solver's tests and benchmarks (geometry only, no robot model).
+
+The true sensor pose is placed so that the sensor looks at the reference from a standoff of
+0.15-0.25 m with tilts up to ``tilt_deg``, rolls about its axis and points of the reference seen
+across the field of view; the flange poses follow from it. Robot noise is a right perturbation of
+the reported flange pose; sensor noise lies along each ray. Units m, rad.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from cellcal.dataset import Dataset, Header, Sample
+from cellcal.geometry import Pose
+from cellcal.noise import NoiseModel
+from cellcal.references import Plane, Sphere
+
+TRUE_T_FLANGE_SENSOR = Pose.from_ur([0.045, -0.02, 0.11, 0.15, -0.25, 0.6])
+
+
+def _rays(kind: str, n_points: int, fov_deg: float = 30.0) -> np.ndarray:
+    if kind == "point":
+        return np.array([[0.0, 0.0, 1.0]])
+    a = np.radians(np.linspace(-fov_deg / 2, fov_deg / 2, n_points))
+    if kind == "stripe":
+        return np.stack([np.sin(a), np.zeros_like(a), np.cos(a)], axis=1)
+    k = int(round(np.sqrt(n_points)))
+    g = np.radians(np.linspace(-fov_deg / 2, fov_deg / 2, k))
+    gx, gy = np.meshgrid(np.tan(g), np.tan(g))
+    d = np.stack([gx.ravel(), gy.ravel(), np.ones(gx.size)], axis=1)
+    return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def _hit(ref, origin, dirs):
+    """Ray parameters s >= 0 where origin + s d meets the reference (nan if none)."""
+    if isinstance(ref, Plane):
+        den = dirs @ ref.normal
+        s = (ref.offset - origin @ ref.normal) / np.where(np.abs(den) < 1e-9, np.nan, den)
+        return np.where(s > 0, s, np.nan)
+    oc = origin - ref.center
+    b = dirs @ oc
+    c = oc @ oc - ref.radius ** 2
+    disc = b ** 2 - c
+    s = -b - np.sqrt(np.where(disc >= 0, disc, np.nan))
+    return np.where(s > 0, s, np.nan)
+
+
+def make_dataset(kind="stripe", reference="plane", mount="flange", n_poses=20, n_points=10,
+                 tilt_deg=30.0, noise=NoiseModel(1e-5, 3e-5, 2e-5), seed=0,
+                 initial_error=(0.010, 5.0), reference_error=(0.0001, 0.05), spike_rate=0.0,
+                 truth: Pose = TRUE_T_FLANGE_SENSOR, radius_known=True, header_noise=True,
+                 roll_deg=90.0) -> Dataset:
+    """A dataset and its truth (``header.truth``); ``initial_error`` = (m, deg) off the truth."""
+    rng = np.random.default_rng(seed)
+    if reference == "plane":
+        ref_true = Plane(Rotation.from_rotvec([0.05, -0.03, 0]).apply([0, 0, 1.0]), 0.02)
+    else:
+        ref_true = Sphere([0.0, 0.0, 0.0], 0.05, radius_known)
+    if mount == "flange":
+        X_true = truth
+    else:
+        X_true = Pose.from_ur([0.6, -0.1, 0.45, np.pi, 0.1, 0.2])    # T_base_sensor
+        ref_true = (Plane([0, 0, 1.0], 0.03) if reference == "plane"
+                    else Sphere([0.0, 0.01, 0.06], 0.04, radius_known))
+    dirs = _rays(kind, n_points)
+    samples = []
+    centre = np.array([0.5, 0.0, 0.0])
+    for i in range(n_poses):
+        standoff = rng.uniform(0.15, 0.25)
+        tilt = np.radians(rng.uniform(0, tilt_deg)) * rng.choice([-1, 1])
+        tilt_axis = rng.uniform(0, 2 * np.pi)
+        roll = np.radians(rng.uniform(-roll_deg, roll_deg))
+        R_tilt = Rotation.from_rotvec(tilt * np.array([np.cos(tilt_axis), np.sin(tilt_axis), 0]))
+        # look along -n of the surface at the aim point; roll about the view axis
+        if isinstance(ref_true, Plane):
+            n = ref_true.normal
+            aim = centre * (mount == "flange") + rng.uniform(-0.03, 0.03, 3) * [1, 1, 0]
+            aim = aim - (aim @ n - ref_true.offset) * n
+        else:
+            up = np.array([0, 0, 1.0]) if mount == "flange" else np.array([0, 0, -1.0])
+            n = R_tilt.apply(up)
+            aim = ref_true.center + ref_true.radius * n
+        # view direction: against the surface normal, tilted by up to tilt_deg again
+        extra = np.radians(rng.uniform(0, tilt_deg))
+        e_axis = np.cross(n, rng.normal(size=3))
+        e_axis /= np.linalg.norm(e_axis)
+        z = -Rotation.from_rotvec(extra * e_axis).apply(n)
+        helper = np.array([1.0, 0, 0]) if abs(z[0]) < 0.9 else np.array([0, 1.0, 0])
+        x = np.cross(helper, z)
+        x /= np.linalg.norm(x)
+        R_view = np.stack([x, np.cross(z, x), z], axis=1) @ Rotation.from_rotvec(
+            [0, 0, roll]).as_matrix()
+        offset_in_fov = rng.uniform(-0.3, 0.3) * np.radians(15)
+        R_view = R_view @ Rotation.from_rotvec([0, offset_in_fov, 0]).as_matrix()
+        origin = aim - standoff * (R_view @ [0, 0, 1.0])
+        if mount == "flange":
+            T_bs = Pose(R_view, origin)
+            T_bf_true = T_bs @ X_true.inverse()
+            ref_local, T_frame = ref_true, T_bs               # sensor origin/rays in base
+        else:
+            # reference rides on the flange; place the flange so the reference sits at the aim
+            T_fs_view = Pose(R_view, origin)                   # sensor as seen from the flange
+            T_bf_true = X_true @ T_fs_view.inverse()
+            ref_local, T_frame = ref_true, T_fs_view
+        d_world = dirs @ T_frame.R.T
+        s = _hit(ref_local, T_frame.t, d_world)
+        ok = np.isfinite(s)
+        s = s + rng.normal(0, noise.sensor_m, s.shape)
+        p_s = dirs * s[:, None]
+        p_s = p_s[ok]
+        if spike_rate > 0 and len(p_s):
+            spike = rng.random(len(p_s)) < spike_rate
+            p_s[spike, 2] += rng.uniform(0.002, 0.010, spike.sum()) * rng.choice([-1, 1], spike.sum())
+        delta = np.concatenate([rng.normal(0, noise.robot_position_m, 3),
+                                rng.normal(0, noise.robot_orientation_rad, 3)])
+        T_bf_reported = T_bf_true @ Pose.exp(-delta)
+        samples.append(Sample(T_bf_reported, p_s, id=i))
+    err_m, err_deg = initial_error
+    dirn = rng.normal(size=3)
+    dirn /= np.linalg.norm(dirn)
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    initial = Pose(X_true.R @ Rotation.from_rotvec(axis * np.radians(err_deg)).as_matrix(),
+                   X_true.t + dirn * err_m)
+    ref0 = _perturb_reference(ref_true, reference_error, rng)
+    header = Header(mount, {"kind": kind, "name": "synthetic"}, ref0, initial,
+                    noise=noise.to_dict() if header_noise else None,
+                    truth={"sensor_pose": X_true.as_ur().tolist(), "reference": ref_true.to_dict()})
+    return Dataset(header, samples, "<synthetic>")
+
+
+def _perturb_reference(ref, error, rng):
+    err_m, err_deg = error
+    if isinstance(ref, Plane):
+        axis = np.cross(ref.normal, rng.normal(size=3))
+        axis /= np.linalg.norm(axis)
+        n = Rotation.from_rotvec(axis * np.radians(err_deg)).apply(ref.normal)
+        return Plane(n, ref.offset + err_m * rng.choice([-1, 1]))
+    d = rng.normal(size=3)
+    return Sphere(ref.center + d / np.linalg.norm(d) * err_m, ref.radius, ref.radius_known)
+
+
+def pose_error(ds: Dataset, X: Pose) -> tuple[float, float, np.ndarray]:
+    """(position error m, rotation error rad, 6-vector [dt parent axes, dw sensor axes])."""
+    T = Pose.from_ur(ds.header.truth["sensor_pose"])
+    dt = X.t - T.t
+    dw = (Pose(T.R.T @ X.R, np.zeros(3))).log()[3:]
+    return float(np.linalg.norm(dt)), float(np.linalg.norm(dw)), np.concatenate([dt, dw])
