@@ -18,6 +18,8 @@ COMMAND_MODULES = [
     "cellcal.cli.solve",
     "cellcal.cli.convert",
     "cellcal.drivers.cli_emulate",
+    "cellcal.procedures.cli_calibrate",
+    "cellcal.procedures.cli_verify",
 ]
 
 

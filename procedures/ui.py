@@ -1,0 +1,72 @@
+"""How procedures talk to the person at the cell: a rich console and yes/no questions.
+
+``Ui(yes=True)`` answers every ordinary question with yes (``--yes``) but never gives the
+*explicit* yes that writing back a doubtful result needs. ``answers`` (tests) scripts replies.
+Human output goes to stderr when ``json`` is set, so stdout carries only the JSON line.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Iterable, Optional
+
+from rich.console import Console
+
+from cellcal.procedures.steps import Prompt
+
+
+class Ui:
+    def __init__(self, yes: bool = False, json: bool = False,
+                 answers: Optional[Iterable[str]] = None, console: Optional[Console] = None):
+        self.yes = yes
+        self.console = console or Console(stderr=json, highlight=False)
+        self._answers = list(answers) if answers is not None else None
+
+    def print(self, *args, **kw) -> None:
+        self.console.print(*args, **kw)
+
+    def _input(self, text: str) -> Optional[str]:
+        if self._answers is not None:
+            reply = self._answers.pop(0) if self._answers else None
+            self.console.print(f"{text} [dim]{reply!r}[/dim]")
+            return reply
+        if not sys.stdin or not sys.stdin.isatty():
+            try:
+                self.console.print(text, end="")
+                line = sys.stdin.readline() if sys.stdin else ""
+            except (OSError, ValueError):
+                return None
+            return line.rstrip("\n") if line else None
+        try:
+            return self.console.input(text)
+        except EOFError:
+            return None
+
+    def confirm(self, question: str, default: bool = False) -> bool:
+        """A yes/no question; ``--yes`` answers yes. No input (EOF) is the default."""
+        if self.yes:
+            self.console.print(f"{question} [dim]yes (--yes)[/dim]")
+            return True
+        hint = "[Y/n]" if default else "[y/N]"
+        reply = self._input(f"{question} {hint} ")
+        if reply is None or not reply.strip():
+            return default
+        return reply.strip().lower() in ("y", "yes")
+
+    def explicit_yes(self, question: str) -> bool:
+        """Only the word ``yes`` typed by a person counts; ``--yes`` does not."""
+        if self._answers is None and self.yes:
+            self.console.print(f"{question} [dim]not answered: --yes never confirms this[/dim]")
+            return False
+        reply = self._input(f"{question} Type 'yes' to confirm: ")
+        return reply is not None and reply.strip().lower() == "yes"
+
+    def wait_enter(self, text: str) -> bool:
+        reply = self._input(f"{text} (press Enter) ")
+        return reply is not None
+
+    def answer(self, prompt: Prompt) -> bool:
+        """The engine's ``Prompt`` step."""
+        if prompt.enter:
+            return self.wait_enter(prompt.text)
+        return self.confirm(prompt.text, prompt.default)

@@ -1,0 +1,128 @@
+"""``cellcal verify``: a short plan with the stored tool frame and reference, judged by the
+point-to-surface error of every measured point.
+
+For ``mount: flange`` a point is ``p_base = T_base_flange @ T_flange_sensor @ p_sensor`` and its
+error is its signed distance to the stored reference (base frame); for ``mount: cell``,
+``p_flange = T_base_flange^-1 @ T_base_sensor @ p_sensor`` against the reference in the flange
+frame. Pass: ``rms <= tolerances.verify_rms_mm`` and ``max_abs <= tolerances.verify_max_mm``.
+Exit status 0 pass, 1 fail, 2 could not run. Metres inside; mm on screen.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from cellcal.config import CellConfig, load_cell
+from cellcal.dataset import Dataset, DatasetWriter, read_dataset
+from cellcal.errors import ConfigError
+from cellcal.geometry import Pose
+from cellcal.references import reference_from_dict
+from cellcal.procedures import plans
+from cellcal.procedures.calibrate import (default_out_dir, engine_for, make_header,
+                                          report_for, run_procedure)
+from cellcal.procedures.drivers_factory import Devices, check_devices, open_devices
+from cellcal.procedures.present import mm, rows_table
+from cellcal.procedures.ui import Ui
+
+
+@dataclass
+class VerifyOutcome:
+    passed: bool
+    rms: float
+    max_abs: float
+    tolerance: float
+    dataset_path: str
+    report_path: Optional[str] = None
+
+    @property
+    def exit_code(self) -> int:
+        return 0 if self.passed else 1
+
+    def to_json_dict(self) -> dict:
+        return {"pass": bool(self.passed), "rms": float(self.rms),
+                "max_abs": float(self.max_abs), "tolerance": float(self.tolerance)}
+
+
+def point_errors(cell_mount: str, ds: Dataset, X: Pose, reference) -> list[np.ndarray]:
+    """Signed point-to-surface distances (m), one array per sample."""
+    out = []
+    for s in ds.samples:
+        if len(s.points) == 0:
+            out.append(np.zeros(0))
+            continue
+        if cell_mount == "flange":
+            p = (s.flange @ X) @ s.points
+        else:
+            p = s.flange.inverse() @ (X @ s.points)
+        out.append(np.asarray(reference.distance(np.atleast_2d(p))).reshape(-1))
+    return out
+
+
+def verify(config: str, ui: Ui, dry_run: bool = False, out_dir: Optional[str] = None,
+           devices: Optional[Devices] = None, realtime: bool = False) -> VerifyOutcome:
+    cell = load_cell(config)
+    if cell.tool.calibrated is None:
+        raise ConfigError(config, "tool.calibrated",
+                          "no calibrated tool frame stored: run `cellcal calibrate` first")
+    X = Pose.from_ur(cell.tool.calibrated.pose)
+    ref_cfg = cell.tool.calibrated.reference or cell.reference
+    reference = reference_from_dict(ref_cfg.model_dump())
+    folder = Path(out_dir) if out_dir else default_out_dir(cell, "verify")
+    ds_path = folder / "verify.jsonl"
+    if dry_run:
+        ui.print("[bold]dry run[/bold]: the cell's robot and sensor are replaced by simulated ones")
+    dev = devices or open_devices(cell, dry_run, realtime)
+    try:
+        info = check_devices(dev, cell.sensor.timeout_s)
+        home = plans.home_from_config(cell, config)
+        plan = plans.make_plan(cell, home, n_poses=cell.tolerances.verify_poses,
+                               seed=cell.plan.seed + 1)
+        ui.print(f"verify: {len(plan.poses)} poses with the tool frame stored "
+                 f"{cell.tool.calibrated.time}")
+        folder.mkdir(parents=True, exist_ok=True)
+        writer = DatasetWriter.create(ds_path, make_header(cell, dev, info,
+                                                           cell.tool.calibrated.pose, ref_cfg))
+        plans.save_plan(plan, ds_path)
+        try:
+            engine_for(cell, dev, writer, ui).run(
+                run_procedure(plan.home, plan.poses, set(), cell.sensor.timeout_s, config),
+                total=len(plan.poses), label="verify pose")
+        finally:
+            writer.close()
+    finally:
+        dev.close()
+    return judge_verify(cell, ds_path, X, reference, ui, folder)
+
+
+def judge_verify(cell: CellConfig, ds_path: Path, X: Pose, reference, ui: Ui,
+                 folder: Path) -> VerifyOutcome:
+    ds = read_dataset(ds_path)
+    errors = point_errors(cell.mount, ds, X, reference)
+    allp = np.concatenate(errors) if errors else np.zeros(0)
+    if allp.size == 0:
+        raise ConfigError(str(ds_path), None, "no pose of the verify plan saw the reference")
+    rms = float(np.sqrt(np.mean(allp ** 2)))
+    max_abs = float(np.max(np.abs(allp)))
+    tol = cell.tolerances
+    passed = rms * 1000 <= tol.verify_rms_mm and max_abs * 1000 <= tol.verify_max_mm
+    rows = [("points", f"{allp.size} from {sum(1 for e in errors if e.size)} poses"),
+            ("rms point-to-surface error", f"{mm(rms, 4)} (tolerance {tol.verify_rms_mm:g} mm)"),
+            ("largest error", f"{mm(max_abs, 4)} (tolerance {tol.verify_max_mm:g} mm)"),
+            ("verdict", "PASS" if passed else "FAIL")]
+    ui.print(rows_table(rows, f"Verify {cell.name}"))
+    verdict = "PASS: the stored tool frame still fits" if passed else \
+        "FAIL: the stored tool frame no longer fits the measurements"
+    report = report_for(f"cellcal verify: {cell.name}", cell, ds, X, reference.to_dict(),
+                        errors, rows, verdict, folder, "verify-report")
+    if passed:
+        ui.print("[green]PASS[/green]")
+    else:
+        ui.print("[red]FAIL[/red]: recalibrate, starting from the stored frame: "
+                 "`cellcal calibrate --config CELL.yaml`")
+    ui.print(f"dataset: {ds_path}\nreport: {report}")
+    return VerifyOutcome(passed, rms, max_abs, tol.verify_rms_mm / 1000.0, str(ds_path),
+                         str(report))
