@@ -42,9 +42,20 @@ class Observability:
     std_position: list            # 3 x (float | None), m, sensor position (None if held)
     std_orientation: list         # 3 x (float | None), rad
 
-    def solve_step(self, g: np.ndarray) -> np.ndarray:
-        """``-H^+ g`` restricted to the observable subspace."""
-        return -self.covariance @ g
+    def damped_step(self, H: np.ndarray, g: np.ndarray, lam: float) -> np.ndarray:
+        """The Levenberg-Marquardt step ``-(H + lam diag H)^-1 g`` within the observable
+        subspace: the unobservable directions are held where they are."""
+        P = len(g)
+        if self.null_space.shape[1]:
+            Q, _ = np.linalg.qr(np.hstack([self.null_space, np.eye(P)]))
+            B = Q[:, self.null_space.shape[1]:P]
+        else:
+            B = np.eye(P)
+        d = np.diag(H).copy()
+        Hd = H + lam * np.diag(np.where(d > 0, d, 0.0))
+        A = B.T @ Hd @ B
+        y = np.linalg.lstsq(A, -(B.T @ g), rcond=None)[0]
+        return B @ y
 
 
 _AXES = "xyz"

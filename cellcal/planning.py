@@ -52,9 +52,11 @@ __all__ = ["PlannedPose", "Plan", "CandidatePool", "plan", "build_pool", "select
            "predict", "CHECKS", "MIN_POINTS"]
 
 CHECKS = ("unreachable", "joint_limits", "singularity", "workspace", "out_of_range")
+CRITERIA = ("D", "Ds", "A", "E")
 MIN_POINTS = {"point": 1, "stripe": 3, "cloud": 6}
 RANGE_MARGIN_M = 0.005
 Q_SEED = np.array([0.0, -1.57, 1.57, -1.57, -1.57, 0.0])
+SPHERE_USE = 0.8         # share of a sphere's radius the pivot is moved off its crown
 FOV_USE = 0.7            # share of the half field of view the pivot is moved across
 
 
@@ -177,7 +179,7 @@ def _motions(cell: CellConfig, pivot: np.ndarray, ref: Reference, n: int,
     kind = cell.sensor.kind
     half = np.radians(cell.sensor.fov_deg) / 2.0
     across = FOV_USE * depth * np.tan(half)
-    small = 0.5 * ref.radius if ref.kind == "sphere" else 0.05
+    small = SPHERE_USE * ref.radius if ref.kind == "sphere" else 0.05
     u_max = {"point": small, "stripe": across, "cloud": across}[kind]
     v_max = {"point": small, "stripe": small if ref.kind == "sphere" else 0.0,
              "cloud": across}[kind]
@@ -291,6 +293,20 @@ def _sensor_rows(problem: Problem) -> np.ndarray:
     return rows
 
 
+def _score(M: np.ndarray, criterion: str, back: np.ndarray) -> np.ndarray:
+    """Higher is better, for (K, r, r) candidate totals; ``back`` maps reduced parameters to
+    the target-scaled sensor components."""
+    if criterion == "D":
+        return np.linalg.slogdet(M)[1]
+    C = np.linalg.inv(M)
+    Cs = np.einsum("si,kij,tj->kst", back, C, back)
+    if criterion == "Ds":
+        return -np.linalg.slogdet(Cs)[1]
+    if criterion == "A":
+        return -np.einsum("kss->k", Cs)
+    return -np.linalg.eigvalsh(Cs)[:, -1]
+
+
 def select_greedy(pool: CandidatePool, targets: np.ndarray, max_poses: int,
                   criterion: str = "D", min_poses: int = 1,
                   stop_at_target: bool = True) -> tuple[list[int], Observability, bool]:
@@ -298,8 +314,8 @@ def select_greedy(pool: CandidatePool, targets: np.ndarray, max_poses: int,
 
     ``targets`` (6,): one-sigma goals, m then rad, for the sensor pose components.
     """
-    if criterion not in ("D", "E"):
-        raise ValueError(f"criterion is 'D' or 'E', got {criterion!r}")
+    if criterion not in CRITERIA:
+        raise ValueError(f"criterion is one of {', '.join(CRITERIA)}, got {criterion!r}")
     H = pool.information
     K, P = H.shape[0], H.shape[1]
     problem = pool.problem
@@ -328,13 +344,7 @@ def select_greedy(pool: CandidatePool, targets: np.ndarray, max_poses: int,
     met = False
     obs = obs_all
     while len(chosen) < min(max_poses, K):
-        M = A[None] + Hr
-        if criterion == "D":
-            score = np.linalg.slogdet(M)[1]
-        else:
-            C = np.linalg.inv(M)
-            Cs = np.einsum("si,kij,tj->kst", back * tscale[:, None], C, back * tscale[:, None])
-            score = -np.linalg.eigvalsh(Cs)[:, -1]
+        score = _score(A[None] + Hr, criterion, back * tscale[:, None])
         score = np.where(available, score, -np.inf)
         best = int(np.argmax(score))
         chosen.append(best)

@@ -55,11 +55,10 @@ def _lm(problem: Problem, batch: Batch, state: State, noise: NoiseModel, loss: s
             weights = gls.robust_weights(gls.standardized(r, G, batch.mask, noise), batch.mask, loss)
         ne = gls.normal_equations(r, J[..., free], G, batch.mask, weights, noise)
         history.append(ne.cost)
+        obs = analyse(ne.H, problem)
         accepted = False
         for _ in range(12):
-            Hd = ne.H + lam * np.diag(np.diag(ne.H))
-            obs_d = analyse(Hd, problem)
-            dx = obs_d.solve_step(ne.g)
+            dx = obs.damped_step(ne.H, ne.g, lam)
             dx_all = np.zeros(len(problem.all_names))
             dx_all[free] = dx
             trial = retract(problem, state, dx_all)
@@ -74,7 +73,7 @@ def _lm(problem: Problem, batch: Batch, state: State, noise: NoiseModel, loss: s
             converged = True   # no step lowers the cost: at a minimum (to rounding)
             break
         # negligible against the parameters' own uncertainty: converged
-        sigma = np.sqrt(np.clip(np.diag(obs_d.covariance), 1e-300, None))
+        sigma = np.sqrt(np.clip(np.diag(obs.covariance), 1e-300, None))
         if np.max(np.abs(dx) / sigma, initial=0.0) < step_tol or \
                 abs(ne.cost - c_t) <= tol * max(ne.cost, 1e-30):
             converged = True
