@@ -91,8 +91,9 @@ def _draw_reference(ax, ref: dict, pts: np.ndarray) -> None:
         half = 0.1
         if pts.size:
             rel = pts - p0
-            half = max(0.05, float(np.max(np.abs(np.c_[rel @ a, rel @ b]))) * 1.2)
-            p0 = p0 + a * float(np.mean(rel @ a)) + b * float(np.mean(rel @ b))
+            uv = np.c_[rel @ a, rel @ b]
+            p0 = p0 + a * float(np.mean(uv[:, 0])) + b * float(np.mean(uv[:, 1]))
+            half = float(np.max(np.abs(uv - uv.mean(axis=0)))) * 1.5 + 0.02
         s, t = np.meshgrid(np.linspace(-half, half, 2), np.linspace(-half, half, 2))
         P = p0[None, None, :] + s[..., None] * a + t[..., None] * b
         ax.plot_surface(P[..., 0] * 1000, P[..., 1] * 1000, P[..., 2] * 1000, color="0.7",

@@ -1,0 +1,218 @@
+"""The calibrate / verify procedures end to end on the in-process simulated cell."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from cellcal.config import load_cell
+from cellcal.errors import Aborted, ConfigError
+from cellcal.geometry import Pose
+from cellcal.procedures.calibrate import CalibrateOptions, calibrate
+from cellcal.procedures.cli import main
+from cellcal.procedures.drivers_factory import DeviceCheckError, Devices, open_sim
+from cellcal.procedures.ui import Ui
+from cellcal.procedures.verify import verify
+from cellcal.drivers.sim.sensor import SimSensor
+
+from proc_helpers import make_cell
+
+
+def _truth(cell_path) -> Pose:
+    return Pose.from_ur(load_cell(cell_path).simulation.sensor_pose)
+
+
+def test_calibration_recovers_truth_within_reported_sigma(tmp_path):
+    cell = make_cell(tmp_path)
+    out = calibrate(CalibrateOptions(str(cell), yes=True, out_dir=str(tmp_path / "run")),
+                    Ui(yes=True))
+    assert out.exit_code == 0 and out.ok and out.written_back
+    X, T = out.result.sensor_pose, _truth(cell)
+    std_p = np.array(out.spec["std"]["position"])
+    std_o = np.array(out.spec["std"]["orientation"])
+    err_p = X.t - T.t                                # parent-frame axes, as std.position
+    err_o = (X.inverse() @ T).log()[3:]              # about the sensor's own axes
+    assert np.all(np.abs(err_p) <= 3 * std_p), (err_p, std_p)
+    assert np.all(np.abs(err_o) <= 3 * std_o), (err_o, std_o)
+    assert np.linalg.norm(err_p) < 0.5e-3
+    # the dataset has every plan pose once, in plan order, and the report exists
+    lines = (tmp_path / "run" / "calibration.jsonl").read_text().splitlines()
+    ids = [json.loads(s)["id"] for s in lines[1:]]
+    plan = json.loads((tmp_path / "run" / "calibration.jsonl.plan.json").read_text())
+    assert ids == [p["id"] for p in plan["poses"]]
+    html = (tmp_path / "run" / "report.html").read_text()
+    assert "data:image/png;base64," in html and "calibration.jsonl" in html
+    assert (tmp_path / "run" / "report-residuals.png").stat().st_size > 1000
+
+
+def test_write_back_keeps_previous_value_and_comments(tmp_path):
+    cell = make_cell(tmp_path)
+    first = calibrate(CalibrateOptions(str(cell), yes=True, out_dir=str(tmp_path / "a")),
+                      Ui(yes=True))
+    second = calibrate(CalibrateOptions(str(cell), yes=True, out_dir=str(tmp_path / "b")),
+                       Ui(yes=True))
+    assert first.written_back and second.written_back
+    text = cell.read_text()
+    assert text.startswith("# A simulated cell")          # comments kept
+    tool = yaml.safe_load(text)["tool"]
+    assert len(tool["history"]) == 1
+    assert tool["history"][0]["pose"] == pytest.approx(list(first.spec["sensor_pose"]), abs=1e-8)
+    assert tool["calibrated"]["pose"] == pytest.approx(list(second.spec["sensor_pose"]),
+                                                       abs=1e-8)
+    assert tool["calibrated"]["source"].endswith("b/calibration.jsonl")
+    assert load_cell(cell).tool.calibrated.reference.kind == "plane"
+
+
+def test_verify_passes_then_fails_after_swap_and_recalibration_fixes(tmp_path):
+    cell = make_cell(tmp_path)
+    assert calibrate(CalibrateOptions(str(cell), yes=True, out_dir=str(tmp_path / "c1")),
+                     Ui(yes=True)).exit_code == 0
+    before = verify(str(cell), Ui(), out_dir=str(tmp_path / "v1"))
+    assert before.passed and before.exit_code == 0
+    # the sensor swap: the simulated sensor now sits 2 mm and 0.3 deg elsewhere
+    data = yaml.safe_load(cell.read_text())
+    pose = data["simulation"]["sensor_pose"]
+    data["simulation"]["sensor_pose"] = [pose[0] + 0.002, pose[1] - 0.001, pose[2],
+                                         pose[3] + 0.005, pose[4], pose[5]]
+    cell.write_text(yaml.safe_dump(data, sort_keys=False))
+    after = verify(str(cell), Ui(), out_dir=str(tmp_path / "v2"))
+    assert not after.passed and after.exit_code == 1
+    assert after.rms > before.rms * 5
+    again = calibrate(CalibrateOptions(str(cell), yes=True, out_dir=str(tmp_path / "c2")),
+                      Ui(yes=True))
+    assert again.exit_code == 0
+    err_mm = np.linalg.norm(again.result.sensor_pose.t - _truth(cell).t) * 1000
+    assert err_mm < 0.5
+    assert verify(str(cell), Ui(), out_dir=str(tmp_path / "v3")).passed
+
+
+def test_verify_json_cli(tmp_path, capsys):
+    cell = make_cell(tmp_path)
+    calibrate(CalibrateOptions(str(cell), yes=True, out_dir=str(tmp_path / "c")), Ui(yes=True))
+    capsys.readouterr()
+    rc = main(["verify", "--config", str(cell), "--json", "--out", str(tmp_path / "v")])
+    out = capsys.readouterr().out.strip().splitlines()
+    assert rc == 0
+    obj = json.loads(out[-1])
+    assert set(obj) == {"pass", "rms", "max_abs", "tolerance"} and len(out) == 1
+    assert obj["pass"] is True and 0 < obj["rms"] <= obj["tolerance"] == 5e-5
+
+
+def test_verify_without_calibrated_frame_cannot_run(tmp_path, capsys):
+    cell = make_cell(tmp_path)
+    assert main(["verify", "--config", str(cell), "--json"]) == 2
+    err = capsys.readouterr().err
+    assert "tool.calibrated" in err and "cellcal calibrate" in err
+
+
+def test_bad_result_with_yes_is_not_written_back(tmp_path):
+    cell = make_cell(tmp_path, {"tolerances": {"position_std_mm": 0.001}})
+    before = cell.read_text()
+    out = calibrate(CalibrateOptions(str(cell), yes=True, out_dir=str(tmp_path / "r")),
+                    Ui(yes=True))
+    assert out.exit_code == 1 and not out.ok and not out.written_back
+    assert any("one-sigma" in p for p in out.problems)
+    assert cell.read_text() == before
+
+
+def test_bad_result_written_only_after_explicit_yes(tmp_path):
+    cell = make_cell(tmp_path, {"tolerances": {"position_std_mm": 0.001}})
+    # start: "y"; write back anyway: "y" is not the word yes -> not written
+    out = calibrate(CalibrateOptions(str(cell), out_dir=str(tmp_path / "r1")),
+                    Ui(answers=["y", "y"]))
+    assert not out.written_back and load_cell(cell).tool.calibrated is None
+    out = calibrate(CalibrateOptions(str(cell), out_dir=str(tmp_path / "r2")),
+                    Ui(answers=["y", "yes"]))
+    assert out.written_back and out.exit_code == 1
+    assert load_cell(cell).tool.calibrated is not None
+
+
+def _sim(cell_path) -> Devices:
+    return open_sim(load_cell(cell_path))
+
+
+def test_declined_plan_moves_nothing(tmp_path):
+    cell = make_cell(tmp_path)
+    dev = _sim(cell)
+    with pytest.raises(Aborted, match="declined: nothing moved"):
+        calibrate(CalibrateOptions(str(cell), out_dir=str(tmp_path / "r")), Ui(answers=["n"]),
+                  devices=dev)
+    assert dev.robot.moves == 0
+    assert not (tmp_path / "r" / "calibration.jsonl").exists()
+
+
+def test_failing_devices_are_all_listed_before_any_motion(tmp_path):
+    cell = make_cell(tmp_path)
+    dev = _sim(cell)
+    dev.robot.safety = "protective_stop"
+    dev.sensor = SimSensor(dev.world, "stripe", name="sensor on /dev/ttyX", fail_after=0)
+    with pytest.raises(DeviceCheckError) as info:
+        calibrate(CalibrateOptions(str(cell), yes=True, out_dir=str(tmp_path / "r")),
+                  Ui(yes=True), devices=dev)
+    msg = str(info.value)
+    assert "protective_stop" in msg and "/dev/ttyX" in msg and "nothing moved" in msg
+    assert dev.robot.moves == 0
+    assert info.value.exit_code == 2
+
+
+def test_wrong_config_field_gives_one_line_and_no_run(tmp_path, capsys):
+    cell = make_cell(tmp_path, {"limits": {"speed_mm_s": 100}})
+    rc = main(["calibrate", "--config", str(cell), "--yes", "--out", str(tmp_path / "r")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and "limits.speed_mm_s" in err and "unknown field" in err
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    assert not (tmp_path / "r").exists()
+
+
+def test_home_that_sees_nothing_stops_with_a_message(tmp_path):
+    # the truth plane far below the sensor's range: nothing seen at home
+    cell = make_cell(tmp_path, {"simulation": {"reference": {"offset": -0.3}}})
+    with pytest.raises(Exception) as info:
+        calibrate(CalibrateOptions(str(cell), yes=True, out_dir=str(tmp_path / "r")),
+                  Ui(yes=True))
+    assert "home" in str(info.value) and "sees no point" in str(info.value)
+
+
+def test_dry_run_of_a_hardware_cell(tmp_path):
+    cell = make_cell(tmp_path, {"robot": {"driver": "ur", "host": "127.0.0.99"},
+                                "sensor": {"driver": "serial", "profile": "keyence-il-dlrs1a",
+                                           "port": "/dev/does-not-exist"}})
+    before = cell.read_text()
+    rc = main(["calibrate", "--config", str(cell), "--yes", "--dry-run",
+               "--out", str(tmp_path / "r")])
+    assert rc == 0
+    assert cell.read_text() == before                      # a dry run writes nothing back
+    assert (tmp_path / "r" / "report.html").exists()
+    header = json.loads((tmp_path / "r" / "calibration.jsonl").read_text().splitlines()[0])
+    assert header["robot"]["version"] == "sim"
+
+
+def test_resume_continues_from_first_unfinished_pose(tmp_path):
+    cell = make_cell(tmp_path)
+    dev = _sim(cell)
+    dev.sensor.fail_after = 2 + 5   # device check, home check, 5 poses; then it times out
+    with pytest.raises(Exception, match="within"):
+        calibrate(CalibrateOptions(str(cell), yes=True, out_dir=str(tmp_path / "r")),
+                  Ui(yes=True), devices=dev)
+    ds = tmp_path / "r" / "calibration.jsonl"
+    kept = ds.read_text().splitlines()
+    assert len(kept) == 1 + 5
+    out = calibrate(CalibrateOptions(str(cell), yes=True, resume=str(ds)), Ui(yes=True))
+    lines = ds.read_text().splitlines()
+    assert lines[:len(kept)] == kept                       # nothing finished was lost
+    plan = json.loads((tmp_path / "r" / "calibration.jsonl.plan.json").read_text())
+    assert [json.loads(s)["id"] for s in lines[1:]] == [p["id"] for p in plan["poses"]]
+    assert out.exit_code == 0
+
+
+def test_resume_refuses_a_dataset_of_another_cell(tmp_path):
+    cell = make_cell(tmp_path)
+    calibrate(CalibrateOptions(str(cell), yes=True, out_dir=str(tmp_path / "r")), Ui(yes=True))
+    other = make_cell(tmp_path, {"sensor": {"kind": "point", "points": 1}}, filename="o.yaml")
+    with pytest.raises(ConfigError, match="not recorded with this cell"):
+        calibrate(CalibrateOptions(str(other), yes=True,
+                                   resume=str(tmp_path / "r" / "calibration.jsonl")),
+                  Ui(yes=True))
