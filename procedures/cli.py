@@ -17,6 +17,8 @@ from cellcal.errors import CellcalError
 COMMAND_MODULES = [
     "cellcal.cli.solve",
     "cellcal.cli.convert",
+    "cellcal.cli.plan",
+    "cellcal.drivers.cli_simulate",
     "cellcal.drivers.cli_emulate",
     "cellcal.procedures.cli_calibrate",
     "cellcal.procedures.cli_verify",
