@@ -16,6 +16,7 @@ import numpy as np
 from cellcal.model import Problem
 
 RELATIVE_TOL = 1e-9
+STD_LIMIT_M = 0.005       # a direction known worse than 5 mm (metre-equivalent) is undetermined
 SHARE_TOL = 0.05          # a parameter with more than this share of a null direction: std None
 
 
@@ -87,43 +88,77 @@ def describe(problem: Problem, v_all: np.ndarray) -> str:
     return parts[0] + " together with " + ", ".join(parts[1:])
 
 
-def analyse(H: np.ndarray, problem: Problem) -> Observability:
+def canonical_basis(N: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """A basis of the null space ``N (P, k)`` in which each direction moves one pivot
+    parameter and none of the others' pivots (column-pivoted QR in metre-equivalent units,
+    ``lengths`` m per unit of each parameter); columns unit in metre-equivalent units."""
+    from scipy.linalg import qr
+
+    Ne = N * lengths[:, None]
+    k = Ne.shape[1]
+    _, _, piv = qr(Ne.T, pivoting=True, mode="economic")
+    B = Ne @ np.linalg.inv(Ne[piv[:k], :])
+    B /= np.linalg.norm(B, axis=0, keepdims=True)
+    return B / lengths[:, None]
+
+
+def _complement(N: np.ndarray, P: int) -> np.ndarray:
+    """An orthonormal basis (P, P - k) of the complement of the span of ``N (P, k)``."""
+    if not N.shape[1]:
+        return np.eye(P)
+    Q, _ = np.linalg.qr(np.hstack([N, np.eye(P)]))
+    return Q[:, N.shape[1]:P]
+
+
+def analyse(H: np.ndarray, problem: Problem, lengths: np.ndarray | None = None,
+            std_limit_m: float | None = None) -> Observability:
+    """``lengths``: metres per unit of each freed parameter (rotations compared with
+    translations through them); 1 where not given. ``std_limit_m``: a direction whose one-sigma
+    exceeds this (in metre-equivalent units) counts as undetermined too."""
     free = problem.free
     P = len(free)
-    d = np.sqrt(np.clip(np.diag(H), 0.0, None))
-    zero_cols = d <= 1e-300 * (d.max() if d.size else 1.0) if P else np.zeros(0, bool)
+    L = np.ones(P) if lengths is None else np.asarray(lengths, dtype=float)
+    He = H / np.outer(L, L)                                        # metre-equivalent units
+    d = np.sqrt(np.clip(np.diag(He), 0.0, None))
+    zero_cols = d <= 1e-300 * (d.max() if d.size else 1.0)
     S = np.where(zero_cols, 0.0, 1.0 / np.where(zero_cols, 1.0, d))
-    Hs = H * S[:, None] * S[None, :]
-    lam, V = np.linalg.eigh(Hs) if P else (np.zeros(0), np.zeros((0, 0)))
-    top = lam.max() if lam.size else 0.0
-    bad = lam <= RELATIVE_TOL * max(top, 1e-300)
-    good = ~bad
-    # covariance = S V_good diag(1/lam) V_good^T S
-    Vg = V[:, good]
-    cov = (S[:, None] * Vg) @ np.diag(1.0 / lam[good]) @ (Vg.T * S[None, :]) if P else H
-    # null directions in physical units; zero columns are null on their own
-    null = [S * V[:, k] if not np.allclose(S * V[:, k], 0) else V[:, k] for k in np.where(bad)[0]]
-    null_phys = []
-    for v in null:
-        v = v / np.linalg.norm(v)
-        null_phys.append(v)
-    N = np.array(null_phys).T if null_phys else np.zeros((P, 0))
-    if N.shape[1]:
-        Q, _ = np.linalg.qr(N)
-        proj = np.eye(P) - Q @ Q.T
-        share = (Q ** 2).sum(axis=1)
-    else:
-        proj = np.eye(P)
-        share = np.zeros(P)
+    null = [np.eye(P)[k] for k in np.where(zero_cols)[0]]        # no information at all
+    live = np.where(~zero_cols)[0]
+    if live.size:
+        Hl = He[np.ix_(live, live)] * np.outer(S[live], S[live])
+        lam, V = np.linalg.eigh(Hl)
+        for k in np.where(lam <= RELATIVE_TOL * max(lam.max(), 1e-300))[0]:
+            v = np.zeros(P)
+            v[live] = S[live] * V[:, k]
+            null.append(v / np.linalg.norm(v))
+    Ne = np.array(null).T if null else np.zeros((P, 0))
+    B = _complement(Ne, P)
+    Ce = B @ np.linalg.pinv(B.T @ He @ B) @ B.T
+    if std_limit_m is not None and B.shape[1]:
+        ev, EV = np.linalg.eigh(Ce)
+        weak = EV[:, ev > std_limit_m ** 2]
+        if weak.shape[1]:
+            Ne = np.hstack([Ne, weak])
+            B = _complement(Ne, P)
+            Ce = B @ np.linalg.pinv(B.T @ He @ B) @ B.T
+    cov = Ce / np.outer(L, L)
+    share = (_complement(B, P) ** 2).sum(axis=1) if Ne.shape[1] else np.zeros(P)
     std = [None if share[k] > SHARE_TOL else float(np.sqrt(max(cov[k, k], 0.0)))
            for k in range(P)]
+    N = Ne / L[:, None]
+    N = N / np.linalg.norm(N, axis=0, keepdims=True) if N.shape[1] else N
+    proj = B @ B.T
     directions = []
-    for v in null_phys:
+    basis = canonical_basis(N, L) if N.shape[1] else N
+    for v in basis.T:
+        v_eq = np.zeros(len(problem.all_names))
+        v_eq[free] = v * L
+        v = v / np.linalg.norm(v)
         v_all = np.zeros(len(problem.all_names))
         v_all[free] = v
         v_all = np.where(np.abs(v_all) < 1e-9, 0.0, v_all)
         directions.append(Direction(v, v_all[:3].tolist(), v_all[3:6].tolist(),
-                                    describe(problem, v_all)))
+                                    describe(problem, v_eq)))
     std_all: list = [None] * len(problem.all_names)
     for k, i in enumerate(free):
         std_all[i] = std[k]

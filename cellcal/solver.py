@@ -18,9 +18,10 @@ from cellcal import gls
 from cellcal.dataset import Dataset
 from cellcal.errors import SolveError
 from cellcal.geometry import Pose
-from cellcal.model import Batch, Problem, State, evaluate, residuals, retract
+from cellcal.model import (Batch, Problem, State, evaluate, points_in_reference_frame,
+                           residuals, retract)
 from cellcal.noise import NoiseModel
-from cellcal.observability import Observability, analyse
+from cellcal.observability import STD_LIMIT_M, Observability, analyse
 from cellcal.result import SolveResult
 from cellcal.roebrock import solve_roebrock
 from cellcal.starts import global_candidates
@@ -40,19 +41,22 @@ class LocalFit:
     history: list[float]
 
 
-def _lm(problem: Problem, batch: Batch, state: State, noise: NoiseModel, loss: str,
-        weights: np.ndarray | None, max_iter: int, tol: float = 1e-12, step_tol: float = 1e-2):
-    """Levenberg-Marquardt with IRLS weights re-computed every iteration (unless given)."""
+def _lm(problem: Problem, batch: Batch, state: State, noise: NoiseModel, estimate: bool,
+        max_iter: int = 60, step_tol: float = 1e-2, switch_tol: float = 0.1):
+    """Levenberg-Marquardt with IRLS weights re-computed every iteration: Huber weights until
+    the step falls below ``switch_tol`` one-sigma, then Tukey's (which reject gross outliers),
+    converged when the step falls below ``step_tol`` one-sigma. Noise is re-estimated at the
+    switch when ``estimate``. Returns (state, noise, history, iterations, converged)."""
     free = problem.free
     lam = 1e-4
-    history = []
-    fixed_weights = weights is not None
-    it = 0
+    loss = "huber"
+    history: list[float] = []
     converged = False
-    for it in range(1, max_iter + 1):
+    it = 0
+    while it < max_iter:
+        it += 1
         r, J, G = evaluate(problem, batch, state)
-        if not fixed_weights:
-            weights = gls.robust_weights(gls.standardized(r, G, batch.mask, noise), batch.mask, loss)
+        weights = gls.robust_weights(gls.standardized(r, G, batch.mask, noise), batch.mask, loss)
         ne = gls.normal_equations(r, J[..., free], G, batch.mask, weights, noise)
         history.append(ne.cost)
         obs = analyse(ne.H, problem)
@@ -62,48 +66,54 @@ def _lm(problem: Problem, batch: Batch, state: State, noise: NoiseModel, loss: s
             dx_all = np.zeros(len(problem.all_names))
             dx_all[free] = dx
             trial = retract(problem, state, dx_all)
-            r_t, _, G_t = evaluate(problem, batch, trial)
+            r_t, _, G_t = evaluate(problem, batch, trial, with_noise_jacobian=True)
             c_t = gls.weighted_cost(r_t, G_t, batch.mask, weights, noise)
             if c_t <= ne.cost:
                 state, accepted = trial, True
                 lam = max(lam / 10.0, 1e-12)
                 break
             lam *= 10.0
-        if not accepted:
-            converged = True   # no step lowers the cost: at a minimum (to rounding)
-            break
-        # negligible against the parameters' own uncertainty: converged
-        sigma = np.sqrt(np.clip(np.diag(obs.covariance), 1e-300, None))
-        if np.max(np.abs(dx) / sigma, initial=0.0) < step_tol or \
-                abs(ne.cost - c_t) <= tol * max(ne.cost, 1e-30):
+        # the step's length in one-sigma units (Mahalanobis): ~0 at the minimum
+        ratio = float(np.sqrt(max(dx @ ne.H @ dx, 0.0))) if accepted else 0.0
+        if loss == "huber" and ratio < switch_tol:
+            loss = "tukey"
+            if estimate:
+                r, _, G = evaluate(problem, batch, state)
+                w_t = gls.robust_weights(gls.standardized(r, G, batch.mask, noise), batch.mask,
+                                         "tukey")
+                noise = gls.estimate_noise(r, G, batch.mask, w_t, noise, problem.n_params)
+            continue
+        if loss == "tukey" and ratio < step_tol:
             converged = True
             break
-    return state, weights, history, it, converged
+    return state, noise, history, it, converged
 
 
 def _fit(problem, batch, state, noise, estimate, max_iter=60) -> LocalFit:
-    """Huber stage, Tukey stage, optional noise re-estimation, final covariance."""
-    history: list[float] = []
-    total_it = 0
-    state, w, h, it, _ = _lm(problem, batch, state, noise, "huber", None, max_iter)
-    history += h
-    total_it += it
-    for _ in range(2 if estimate else 1):
-        if estimate:
-            r, _, G = evaluate(problem, batch, state)
-            w_t = gls.robust_weights(gls.standardized(r, G, batch.mask, noise), batch.mask,
-                                     "tukey")
-            noise = gls.estimate_noise(r, G, batch.mask, w_t, noise, problem.n_params)
-        state, w, h, it, conv = _lm(problem, batch, state, noise, "tukey", None, max_iter)
-        history += h
-        total_it += it
+    """A local solve from ``state``, then the final noise estimate and covariance."""
+    state, noise, history, iterations, conv = _lm(problem, batch, state, noise, estimate,
+                                                  max_iter)
     r, J, G = evaluate(problem, batch, state)
     w = gls.robust_weights(gls.standardized(r, G, batch.mask, noise), batch.mask, "tukey")
     if estimate:
         noise = gls.estimate_noise(r, G, batch.mask, w, noise, problem.n_params)
+        w = gls.robust_weights(gls.standardized(r, G, batch.mask, noise), batch.mask, "tukey")
     hard = np.where(w > 0, 1.0, 0.0) * batch.mask          # inliers count fully for the cov
     ne = gls.normal_equations(r, J[..., problem.free], G, batch.mask, hard, noise)
-    return LocalFit(state, w, noise, analyse(ne.H, problem), ne.cost, total_it, conv, history)
+    obs = analyse(ne.H, problem, characteristic_lengths(problem, batch, state), STD_LIMIT_M)
+    return LocalFit(state, w, noise, obs, ne.cost, iterations, conv, history)
+
+
+def characteristic_lengths(problem: Problem, batch: Batch, state: State) -> np.ndarray:
+    """Metres per unit of each freed parameter: the points' typical distance from the sensor
+    for its rotations, from the reference frame's origin for a plane's tilt; 1 for lengths."""
+    L = np.ones(len(problem.all_names))
+    pts = batch.p_s[batch.mask]
+    L[3:6] = max(float(np.median(np.linalg.norm(pts, axis=1))), 1e-3)
+    if problem.reference_kind == "plane":
+        p_ref = points_in_reference_frame(batch, state.X)[batch.mask]
+        L[6:8] = max(float(np.median(np.linalg.norm(p_ref, axis=1))), 1e-3)
+    return L[problem.free]
 
 
 def plausible(fit: LocalFit, batch: Batch, expected: NoiseModel) -> bool:

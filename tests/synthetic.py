@@ -50,7 +50,7 @@ def make_dataset(kind="stripe", reference="plane", mount="flange", n_poses=20, n
                  tilt_deg=30.0, noise=NoiseModel(1e-5, 3e-5, 2e-5), seed=0,
                  initial_error=(0.010, 5.0), reference_error=(0.0001, 0.05), spike_rate=0.0,
                  truth: Pose = TRUE_T_FLANGE_SENSOR, radius_known=True, header_noise=True,
-                 roll_deg=90.0) -> Dataset:
+                 roll_deg=90.0, fixed_orientation=False) -> Dataset:
     """A dataset and its truth (``header.truth``); ``initial_error`` = (m, deg) off the truth."""
     rng = np.random.default_rng(seed)
     if reference == "plane":
@@ -71,6 +71,8 @@ def make_dataset(kind="stripe", reference="plane", mount="flange", n_poses=20, n
         tilt = np.radians(rng.uniform(0, tilt_deg)) * rng.choice([-1, 1])
         tilt_axis = rng.uniform(0, 2 * np.pi)
         roll = np.radians(rng.uniform(-roll_deg, roll_deg))
+        if fixed_orientation:
+            tilt, roll = 0.0, 0.0
         R_tilt = Rotation.from_rotvec(tilt * np.array([np.cos(tilt_axis), np.sin(tilt_axis), 0]))
         # look along -n of the surface at the aim point; roll about the view axis
         if isinstance(ref_true, Plane):
@@ -82,7 +84,7 @@ def make_dataset(kind="stripe", reference="plane", mount="flange", n_poses=20, n
             n = R_tilt.apply(up)
             aim = ref_true.center + ref_true.radius * n
         # view direction: against the surface normal, tilted by up to tilt_deg again
-        extra = np.radians(rng.uniform(0, tilt_deg))
+        extra = np.radians(rng.uniform(0, tilt_deg)) * (not fixed_orientation)
         e_axis = np.cross(n, rng.normal(size=3))
         e_axis /= np.linalg.norm(e_axis)
         z = -Rotation.from_rotvec(extra * e_axis).apply(n)
@@ -91,7 +93,7 @@ def make_dataset(kind="stripe", reference="plane", mount="flange", n_poses=20, n
         x /= np.linalg.norm(x)
         R_view = np.stack([x, np.cross(z, x), z], axis=1) @ Rotation.from_rotvec(
             [0, 0, roll]).as_matrix()
-        offset_in_fov = rng.uniform(-0.3, 0.3) * np.radians(15)
+        offset_in_fov = rng.uniform(-0.3, 0.3) * np.radians(15) * (not fixed_orientation)
         R_view = R_view @ Rotation.from_rotvec([0, offset_in_fov, 0]).as_matrix()
         origin = aim - standoff * (R_view @ [0, 0, 1.0])
         if mount == "flange":

@@ -85,14 +85,14 @@ def test_too_few_poses_names_the_missing_directions():
 
 def test_one_orientation_leaves_translation_open():
     """Poses that only translate cannot separate the sensor position from the plane."""
-    ds = make_dataset(seed=9, n_poses=10, initial_error=(0.001, 0.5))
-    T0 = ds.samples[0].flange
-    from cellcal.geometry import Pose
-    for i, s in enumerate(ds.samples):   # same orientation for every pose
-        s.flange = Pose(T0.R, s.flange.t)
+    ds = make_dataset(seed=9, n_poses=10, initial_error=(0.001, 0.5), fixed_orientation=True)
+    R0 = ds.samples[0].flange.R
+    assert all(np.allclose(s.flange.R, R0, atol=1e-3) for s in ds.samples)
     res = solve(ds)
+    assert res.converged and res.rms < 1e-4 and not res.global_start
+    assert len(res.unobservable) == 4
     texts = " ".join(d.text for d in res.unobservable)
-    assert "translation" in texts
+    assert "translation of the sensor" in texts and "offset" in texts
 
 
 def test_paper_method_beside_it():
