@@ -9,6 +9,7 @@ from __future__ import annotations
 import importlib
 
 EMULATOR_MODULES: list[str] = [
+    "cellcal.drivers.sensors.cli_emulate",
 ]
 
 

@@ -20,8 +20,10 @@ COMMAND_MODULES = [
     "cellcal.cli.plan",
     "cellcal.drivers.cli_simulate",
     "cellcal.drivers.cli_emulate",
+    "cellcal.drivers.sensors.cli_read",
     "cellcal.procedures.cli_calibrate",
     "cellcal.procedures.cli_verify",
+    "cellcal.procedures.cli_demo",
 ]
 
 

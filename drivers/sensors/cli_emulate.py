@@ -1,0 +1,59 @@
+"""``cellcal emulate sensor --profile NAME``: a loopback emulator of a sensor profile.
+
+Prints the port to connect to as the first line on stdout (a pty path for serial profiles, a
+``socket://`` URL for Modbus RTU, ``host:port`` for Modbus TCP), then serves until Ctrl-C or
+SIGTERM. Faults are drawn at random: ``--fault garbage:0.1 --fault timeout:0.05``.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+
+from cellcal.drivers.sensors import start_emulator
+from cellcal.drivers.sensors.emulator_common import FAULT_KINDS, Faults, parse_fault_rates
+from cellcal.drivers.sensors.profile import load_profile
+from cellcal.errors import ConfigError
+
+
+def register(kinds) -> None:
+    parser = kinds.add_parser("sensor", help="a serial (pty) or Modbus sensor of a profile")
+    parser.add_argument("--profile", required=True, help="profile name or YAML path")
+    parser.add_argument("--device-id", type=int, default=None, help="device id / station")
+    parser.add_argument("--fault", action="append", default=[], metavar="KIND:RATE",
+                        help=f"inject faults at a rate 0..1; KIND is one of {', '.join(FAULT_KINDS)}")
+    parser.add_argument("--seed", type=int, default=0, help="noise and fault seed")
+    parser.add_argument("--distance-m", type=float, default=None,
+                        help="distance measured (m; default from the profile)")
+    parser.add_argument("--host", default="127.0.0.1", help="Modbus: address to listen on")
+    parser.add_argument("--listen-port", type=int, default=0, help="Modbus: TCP port (0: free)")
+    parser.set_defaults(handler=run_emulate)
+
+
+def run_emulate(args) -> int:
+    profile = load_profile(args.profile)
+    if args.distance_m is not None:
+        profile = profile.model_copy(update={"emulator": profile.emulator.model_copy(
+            update={"distance_m": args.distance_m})})
+    try:
+        faults = Faults(parse_fault_rates(args.fault), seed=args.seed)
+    except ValueError as e:
+        raise ConfigError("--fault", None, str(e)) from None
+    options = {"device_id": args.device_id, "seed": args.seed}
+    if profile.link.transport != "serial":
+        options.update(host=args.host, port=args.listen_port)
+    done = threading.Event()
+    previous = {s: signal.signal(s, lambda *_: done.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    emulator = start_emulator(profile, None, faults, **options)
+    try:
+        print(emulator.port, flush=True)
+        print(f"{profile.name} emulator on {emulator.port} ({profile.description}); "
+              "Ctrl-C to stop", file=sys.stderr, flush=True)
+        done.wait()
+    finally:
+        emulator.stop()
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    print(f"served {emulator.requests} request(s); faults {faults.served}", file=sys.stderr)
+    return 0

@@ -1,0 +1,104 @@
+"""Cutting a byte stream into reply frames, and finding the next frame after garbage.
+
+``feed(data)`` returns the whole frames found so far; ``bad`` counts the bytes runs thrown
+away (garbage, frames that fail their checks, over-long lines). ``flush()`` drops an unfinished
+frame (the link went quiet mid-frame: a cut-off reply) and counts it. Pure: no I/O.
+"""
+
+from __future__ import annotations
+
+from cellcal.drivers.sensors.decode import BadFrame, check_frame, frame_length
+from cellcal.drivers.sensors.profile import BinaryFrame
+
+
+class AsciiFramer:
+    """Lines ending in ``terminator``; a bare CR or LF also ends a line (devices differ)."""
+
+    def __init__(self, terminator: str, max_line: int = 256):
+        self.terminator = terminator.encode("ascii")
+        self.max_line = max_line
+        self.buffer = b""
+        self.bad = 0
+
+    def feed(self, data: bytes) -> list[str]:
+        self.buffer += data
+        lines: list[str] = []
+        while True:
+            cut = min((i for i in (self.buffer.find(b"\r"), self.buffer.find(b"\n")) if i >= 0),
+                      default=-1)
+            if cut < 0:
+                break
+            raw, self.buffer = self.buffer[:cut], self.buffer[cut + 1:]
+            if not raw:
+                continue  # the LF of a CR LF (possibly split across reads), or an empty line
+            try:
+                lines.append(raw.decode("ascii"))
+            except UnicodeDecodeError:
+                self.bad += 1
+        if len(self.buffer) > self.max_line:
+            self.buffer = b""
+            self.bad += 1
+        return lines
+
+    def flush(self) -> None:
+        if self.buffer.strip(b"\r\n"):
+            self.bad += 1
+        self.buffer = b""
+
+
+class BinaryFramer:
+    """``STX ... ETX BCC`` frames; on a bad candidate, skip to the next STX."""
+
+    def __init__(self, spec: BinaryFrame):
+        self.spec = spec
+        self.buffer = b""
+        self.bad = 0
+        self._hunting = False  # inside a run of garbage: count the run once
+
+    def _garbage(self) -> None:
+        if not self._hunting:
+            self.bad += 1
+            self._hunting = True
+
+    def feed(self, data: bytes) -> list[bytes]:
+        self.buffer += data
+        frames: list[bytes] = []
+        while self.buffer:
+            start = self.buffer.find(bytes([self.spec.stx]))
+            if start < 0:
+                self.buffer = b""
+                self._garbage()
+                break
+            if start > 0:
+                self.buffer = self.buffer[start:]
+                self._garbage()
+            n = frame_length(self.spec, self.buffer)
+            if n is None:
+                break
+            if n < 4 or n > self.spec.max_length:
+                self._skip()
+                continue
+            if len(self.buffer) < n:
+                break
+            candidate = self.buffer[:n]
+            try:
+                check_frame(self.spec, candidate)
+            except BadFrame:
+                self._skip()
+                continue
+            frames.append(candidate)
+            self.buffer = self.buffer[n:]
+            self._hunting = False
+        return frames
+
+    def _skip(self) -> None:
+        """Drop this STX and hunt for the next one."""
+        self._garbage()
+        nxt = self.buffer.find(bytes([self.spec.stx]), 1)
+        self.buffer = self.buffer[nxt:] if nxt > 0 else b""
+
+    def flush(self) -> None:
+        if self.buffer:
+            self._garbage()
+        self.buffer = b""
+        self._hunting = False

@@ -1,0 +1,150 @@
+"""The generic Modbus sensor driver (pymodbus 3.16 sync clients): RTU and TCP register profiles.
+
+``port``: for ``modbus_rtu`` a pyserial URL (``/dev/ttyUSB0``, ``socket://host:port``, ...); for
+``modbus_tcp`` ``host:port`` or ``tcp://host:port`` (port 502 when left out). One measurement is
+one register-block read (FC04 input or FC03 holding registers), decoded by ``decode``. A reply
+that does not arrive, or arrives garbled or cut off (pymodbus's framer drops it), is requested
+again until the monotonic deadline; replies that carried bytes but no valid frame are counted in
+``bad_frames``. A Modbus exception reply is data (``isError()``) and becomes
+``DeviceErrorReply`` with the code's meaning from the profile.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+
+import numpy as np
+from pymodbus import FramerType
+from pymodbus.client import ModbusSerialClient, ModbusTcpClient
+from pymodbus.exceptions import ConnectionException, ModbusException
+
+from cellcal.drivers.sensors.decode import (BadFrame, decode_point_registers,
+                                            decode_stripe_registers)
+from cellcal.drivers.sensors.profile import ModbusPointProtocol, SensorProfile
+from cellcal.errors import ConnectionLost, DeviceErrorReply, DeviceTimeout
+
+# pymodbus logs every retry at error level; our errors say what happened, in one line.
+logging.getLogger("pymodbus").addHandler(logging.NullHandler())
+
+
+def split_host_port(port: str, default: int = 502) -> tuple[str, int]:
+    text = port.removeprefix("tcp://")
+    host, _, num = text.rpartition(":")
+    if not host:
+        return text, default
+    try:
+        return host, int(num)
+    except ValueError:
+        raise ConnectionLost(port, "expected host:port") from None
+
+
+class ModbusSensor:
+    """A sensor of a Modbus profile. ``name`` is ``"<profile> on <port> (device N)"``."""
+
+    def __init__(self, profile: SensorProfile, port: str, device_id: int | None = None):
+        if not profile.link.transport.startswith("modbus"):
+            raise ValueError(f"profile {profile.name} is not a Modbus profile")
+        self.profile, self.port = profile, port
+        self.device_id = profile.link.default_device_id if device_id is None else device_id
+        self.name = f"{profile.name} on {port} (device {self.device_id})"
+        self.kind = profile.kind
+        self.bad_frames = 0
+        self.requests = 0
+        self._client: ModbusSerialClient | ModbusTcpClient | None = None
+        self._rx_bytes = 0
+
+    def _trace(self, sending: bool, data: bytes) -> bytes:
+        if not sending:
+            self._rx_bytes += len(data)
+        return data
+
+    def connect(self) -> None:
+        link = self.profile.link
+        if link.transport == "modbus_tcp":
+            host, port = split_host_port(self.port)
+            client = ModbusTcpClient(host, port=port, timeout=link.reply_timeout_s, retries=0,
+                                     trace_packet=self._trace)
+        else:
+            client = ModbusSerialClient(self.port, framer=FramerType.RTU, baudrate=link.baudrate,
+                                        bytesize=link.bytesize, parity=link.parity,
+                                        stopbits=link.stopbits, timeout=link.reply_timeout_s,
+                                        retries=0, trace_packet=self._trace)
+        if not client.connect():
+            client.close()
+            raise ConnectionLost(self.name, "cannot connect")
+        self._client = client
+
+    def close(self) -> None:
+        if self._client is not None:
+            try:
+                self._client.close()
+            finally:
+                self._client = None
+
+    def __enter__(self):
+        self.connect()
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def _reconnect(self) -> None:
+        """Start the link afresh: drops whatever is left of a bad reply in the socket."""
+        self.close()
+        try:
+            self.connect()
+        except ConnectionLost:
+            pass
+
+    def read_points(self, timeout_s: float) -> np.ndarray:
+        """One measurement: (N, 3) points in the sensor frame, m; empty when out of range."""
+        if self._client is None:
+            self.connect()
+        proto = self.profile.protocol
+        decode = decode_point_registers if isinstance(proto, ModbusPointProtocol) \
+            else decode_stripe_registers
+        deadline = time.monotonic() + timeout_s
+        reply_timeout = self.profile.link.reply_timeout_s
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                bad = self.bad_frames
+                what = "no valid reply" + (f" ({bad} bad frame{'s' * (bad != 1)} so far)"
+                                           if bad else "")
+                raise DeviceTimeout(self.name, timeout_s, what)
+            client = self._client
+            if client is None:
+                self._reconnect()
+                if self._client is None:
+                    # the device does not accept connections: wait a little, then try again
+                    time.sleep(min(left, reply_timeout))
+                    continue
+                client = self._client
+            client.comm_params.timeout_connect = min(reply_timeout, left)
+            self._rx_bytes = 0
+            self.requests += 1
+            try:
+                if proto.table == "input":
+                    rr = client.read_input_registers(proto.address, count=proto.count,
+                                                     device_id=self.device_id)
+                else:
+                    rr = client.read_holding_registers(proto.address, count=proto.count,
+                                                       device_id=self.device_id)
+            except ConnectionException:
+                self._reconnect()
+                continue
+            except ModbusException:
+                if self._rx_bytes:
+                    self.bad_frames += 1
+                if self.profile.link.transport == "modbus_tcp":
+                    self._reconnect()
+                continue
+            if rr.isError():
+                code = str(rr.exception_code)
+                raise DeviceErrorReply(self.name, code, proto.codes.get(
+                    code, "unknown exception code (not in the profile)"))
+            try:
+                return decode(self.profile, list(rr.registers))
+            except BadFrame:
+                self.bad_frames += 1

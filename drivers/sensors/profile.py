@@ -1,0 +1,328 @@
+"""Sensor profiles: the wire protocol of one sensor family as YAML data (``config/sensors/*.yaml``).
+
+A profile says how to reach the device (``link``), what to send and how to read the reply
+(``protocol``, one of five formats), the device's error codes and its out-of-range marker.
+Units: every ``unit_m`` is metres per count of the raw value on the wire; ``zero_offset_m`` is
+added to the distance (point) or to z (stripe), so a point sensor gives ``[0, 0, d]`` along its
+beam and a stripe gives ``(x, 0, z)`` pairs, all in the sensor frame.
+
+Loading is strict: a missing or unknown field is a ``ConfigError`` naming the file and the field.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Annotated, Literal, Optional, Union
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from cellcal.config import load_yaml, validation_error_to_config_error
+from cellcal.errors import ConfigError
+
+#: config/sensors/ in the repository: the repo root is the parent of drivers/.
+PROFILES_DIR = Path(__file__).resolve().parents[2] / "config" / "sensors"
+
+RegisterType = Literal["int16", "uint16", "int32", "uint32", "float32"]
+WORDS = {"int16": 1, "uint16": 1, "int32": 2, "uint32": 2, "float32": 2}
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class Link(_Strict):
+    """How the port is opened. ``reply_timeout_s`` bounds one request; a read retries within
+    the caller's timeout after a bad or missing reply."""
+
+    transport: Literal["serial", "modbus_rtu", "modbus_tcp"]
+    baudrate: int = Field(9600, gt=0)
+    bytesize: Literal[7, 8] = 8
+    parity: Literal["N", "E", "O"] = "N"
+    stopbits: Literal[1, 2] = 1
+    reply_timeout_s: float = Field(0.25, gt=0)
+    default_device_id: int = Field(1, ge=0, le=255)
+
+
+def _regex(v: str) -> str:
+    try:
+        re.compile(v)
+    except re.error as e:
+        raise ValueError(f"not a valid regular expression: {e}") from None
+    return v
+
+
+class AsciiChecksum(_Strict):
+    """BCC as two hex digits in the reply group ``bcc``: XOR of every character before it.
+    ``wildcard`` (e.g. ``**``) in its place means "not checked"."""
+
+    kind: Literal["xor_hex"]
+    wildcard: Optional[str] = "**"
+
+
+class AsciiError(_Strict):
+    """An error reply: ``pattern`` has a group ``code``; ``codes`` gives each code's meaning;
+    ``no_point_codes`` are errors that only mean "nothing in range" (no point, not a failure)."""
+
+    pattern: str
+    codes: dict[str, str]
+    no_point_codes: list[str] = Field(default_factory=list)
+    _re = field_validator("pattern")(classmethod(lambda cls, v: _regex(v)))
+
+
+class AsciiProtocol(_Strict):
+    """A text request and a text reply line.
+
+    ``request`` and the regexes may contain ``{device_id}``, replaced by the device id formatted
+    with ``device_id_format``. ``reply`` matches the line without its terminator and has either a
+    group ``value`` or a group ``fields`` (split on ``separator``; the field used is
+    ``channel``, or ``device_id - 1`` when ``channel`` is ``"device_id"``).
+    """
+
+    format: Literal["ascii"]
+    request: str
+    terminator: str = "\r\n"
+    reply: str
+    separator: str = ","
+    channel: Union[Literal["device_id"], int] = 0
+    number: str = r"^[+-]?\d+(\.\d+)?$"
+    unit_m: float = Field(gt=0)
+    digits: int = Field(ge=1, description="digits the device prints (the emulator's format)")
+    decimals: int = Field(0, ge=0)
+    sign: bool = True
+    no_point: list[str] = Field(default_factory=list, description="value texts meaning no point")
+    checksum: Optional[AsciiChecksum] = None
+    error: Optional[AsciiError] = None
+    device_id_format: str = "02d"
+    max_line: int = Field(256, ge=8)
+    reply_template: str = Field(description="emulator: the reply with {value} or {fields}, "
+                                            "{device_id}, {bcc}")
+    error_template: Optional[str] = Field(None, description="emulator: error reply with {code}")
+    no_point_text: Optional[str] = Field(None, description="emulator: the out-of-range value")
+
+    @field_validator("reply", "number")
+    @classmethod
+    def _re(cls, v):
+        return _regex(v)
+
+    @model_validator(mode="after")
+    def _groups(self):
+        if "(?P<value>" not in self.reply and "(?P<fields>" not in self.reply:
+            raise ValueError("'reply' needs a group (?P<value>...) or (?P<fields>...)")
+        if self.checksum and "(?P<bcc>" not in self.reply:
+            raise ValueError("a checksum needs a group (?P<bcc>..) in 'reply'")
+        return self
+
+
+class BinaryFrame(_Strict):
+    """``STX ... ETX BCC``. Total length is ``length`` bytes, or read from the byte at
+    ``length_offset``: total = value * ``length_unit`` + ``length_overhead``. BCC is the XOR of
+    the bytes from ``checksum_from`` up to (not including) ETX."""
+
+    stx: int = Field(0x02, ge=0, le=255)
+    etx: int = Field(0x03, ge=0, le=255)
+    length: Optional[int] = Field(None, ge=4)
+    length_offset: Optional[int] = Field(None, ge=1)
+    length_unit: int = Field(1, ge=1)
+    length_overhead: int = Field(0, ge=0)
+    checksum: Literal["xor", "none"] = "xor"
+    checksum_from: int = Field(1, ge=0)
+    max_length: int = Field(1024, ge=4)
+
+    @model_validator(mode="after")
+    def _one(self):
+        if (self.length is None) == (self.length_offset is None):
+            raise ValueError("give either 'length' or 'length_offset'")
+        return self
+
+
+class BinaryValue(_Strict):
+    offset: int = Field(ge=0)
+    type: Literal["int16", "uint16", "int32", "uint32"]
+    byteorder: Literal["big", "little"] = "big"
+
+
+class BinaryProtocol(_Strict):
+    """One fixed request (hex bytes), one framed reply with a status byte and one value."""
+
+    format: Literal["binary"]
+    request_hex: str
+    frame: BinaryFrame
+    status_offset: int = Field(1, ge=0)
+    ok_status: int
+    error_status: int
+    error_code_offset: int = Field(ge=0)
+    value: BinaryValue
+    unit_m: float = Field(gt=0)
+    invalid: list[int] = Field(default_factory=list, description="raw values meaning no point")
+    codes: dict[str, str] = Field(default_factory=dict)
+
+    @field_validator("request_hex")
+    @classmethod
+    def _hex(cls, v):
+        try:
+            bytes.fromhex(v)
+        except ValueError:
+            raise ValueError("not hex bytes such as '02 43 B0 01 03 F2'") from None
+        return v
+
+
+class ChunkedStripeProtocol(_Strict):
+    """A stripe read in chunks: ``STX LEN CMD(2) DATA ETX BCC``, LEN in 16-bit words over CMD
+    and DATA. Request data: start index (u16). Reply data: total points (u16), start index (u16),
+    then up to ``max_points_per_chunk`` pairs (x, z) as int16. An error reply has
+    ``command | error_flag`` and one u16 code. Words are ``byteorder``."""
+
+    format: Literal["binary_chunked"]
+    frame: BinaryFrame
+    command: int = Field(ge=0, le=0xFFFF)
+    error_flag: int = Field(0x8000, ge=0, le=0xFFFF)
+    max_points_per_chunk: int = Field(126, ge=1, le=126)
+    byteorder: Literal["big", "little"] = "big"
+    unit_m: float = Field(gt=0)
+    invalid: int = Field(description="raw x or z value marking an invalid point")
+    codes: dict[str, str] = Field(default_factory=dict)
+
+
+class RegisterValue(_Strict):
+    """A value at ``offset`` registers from the start of the block read."""
+
+    offset: int = Field(ge=0)
+    type: RegisterType
+    word_order: Literal["big", "little"] = "big"
+
+
+class Quality(_Strict):
+    value: RegisterValue
+    no_point_values: list[int]
+    ok_value: int = Field(description="emulator: the quality it reports with a valid distance")
+
+
+class RegisterScale(_Strict):
+    """Scaled integer: metres = raw * register(``value``) / ``divisor`` * ``unit_m``."""
+
+    value: RegisterValue
+    divisor: float = Field(gt=0)
+
+
+class ModbusPointProtocol(_Strict):
+    """A point distance in a register block (FC04 input or FC03 holding registers)."""
+
+    format: Literal["modbus_point"]
+    table: Literal["input", "holding"]
+    address: int = Field(ge=0, le=65535)
+    count: int = Field(ge=1, le=125)
+    value: RegisterValue
+    unit_m: float = Field(gt=0)
+    scale: Optional[RegisterScale] = None
+    no_point_values: list[float] = Field(default_factory=list)
+    no_point_nan: bool = True
+    quality: Optional[Quality] = None
+    max_raw: Optional[float] = Field(None, description="raw values above this are no point")
+    codes: dict[str, str]
+
+    @model_validator(mode="after")
+    def _fits(self):
+        for name, rv in (("value", self.value), ("scale.value", self.scale and self.scale.value),
+                         ("quality.value", self.quality and self.quality.value)):
+            if rv is not None and rv.offset + WORDS[rv.type] > self.count:
+                raise ValueError(f"'{name}' lies outside the {self.count} registers read")
+        return self
+
+
+class ModbusStripeProtocol(_Strict):
+    """N (x, z) pairs in consecutive registers from ``address``, each pair x then z."""
+
+    format: Literal["modbus_stripe"]
+    table: Literal["input", "holding"]
+    address: int = Field(ge=0, le=65535)
+    pairs: int = Field(ge=1, le=62)
+    type: RegisterType
+    word_order: Literal["big", "little"] = "big"
+    unit_m: float = Field(gt=0)
+    invalid: list[float] = Field(default_factory=list, description="raw x or z meaning no point")
+    codes: dict[str, str]
+
+    @property
+    def count(self) -> int:
+        return 2 * self.pairs * WORDS[self.type]
+
+    @model_validator(mode="after")
+    def _fits(self):
+        if self.count > 125:
+            raise ValueError(f"{self.pairs} pairs of {self.type} need {self.count} registers; "
+                             "one read takes at most 125")
+        return self
+
+
+Protocol = Annotated[
+    Union[AsciiProtocol, BinaryProtocol, ChunkedStripeProtocol, ModbusPointProtocol,
+          ModbusStripeProtocol],
+    Field(discriminator="format")]
+
+
+class EmulatorDefaults(_Strict):
+    """What the standalone emulator measures without a world: a fixed distance plus noise; a
+    stripe spans ``stripe_width_m`` with ``stripe_points`` points. ``error_code`` is sent by the
+    error fault."""
+
+    distance_m: float
+    noise_m: float = Field(2e-6, ge=0)
+    stripe_points: int = Field(0, ge=0)
+    stripe_width_m: float = Field(0.0, ge=0)
+    error_code: str
+    out_of_range_code: Optional[str] = None
+
+
+class SensorProfile(_Strict):
+    name: str
+    kind: Literal["point", "stripe"]
+    description: str
+    zero_offset_m: float = 0.0
+    range_m: tuple[float, float]
+    link: Link
+    protocol: Protocol
+    emulator: EmulatorDefaults
+    source: str = Field("", description="where the protocol facts come from")
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        fmt = self.protocol.format
+        modbus = fmt.startswith("modbus")
+        if modbus != self.link.transport.startswith("modbus"):
+            raise ValueError(f"protocol format '{fmt}' does not fit transport "
+                             f"'{self.link.transport}'")
+        stripe = fmt in ("binary_chunked", "modbus_stripe")
+        if stripe != (self.kind == "stripe"):
+            raise ValueError(f"protocol format '{fmt}' does not fit kind '{self.kind}'")
+        if not self.range_m[0] < self.range_m[1]:
+            raise ValueError("range_m is [near, far] with near < far")
+        return self
+
+
+def resolve_profile_path(name_or_path: str | Path, profiles_dir: str | Path | None = None) -> Path:
+    """``NAME`` -> ``<profiles_dir>/NAME.yaml`` (default config/sensors/); a path stays a path."""
+    text = str(name_or_path)
+    if text.endswith((".yaml", ".yml")) or "/" in text:
+        return Path(text)
+    return Path(profiles_dir or PROFILES_DIR) / f"{text}.yaml"
+
+
+def load_profile(name_or_path: str | Path, profiles_dir: str | Path | None = None) -> SensorProfile:
+    """Load and validate a profile; errors name the file and the field."""
+    path = resolve_profile_path(name_or_path, profiles_dir)
+    if not path.exists() and "/" not in str(name_or_path) and not str(name_or_path).endswith(
+            (".yaml", ".yml")):
+        known = ", ".join(list_profiles(profiles_dir)) or "none"
+        raise ConfigError(str(path), None, f"no sensor profile '{name_or_path}' (known: {known})")
+    data = load_yaml(path)
+    try:
+        profile = SensorProfile.model_validate(data)
+    except ValidationError as e:
+        raise validation_error_to_config_error(str(path), e) from None
+    return profile
+
+
+def list_profiles(profiles_dir: str | Path | None = None) -> list[str]:
+    folder = Path(profiles_dir or PROFILES_DIR)
+    return sorted(p.stem for p in folder.glob("*.yaml"))
