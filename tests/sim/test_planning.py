@@ -1,0 +1,154 @@
+"""The planner: every pose passes the checks, the design beats random, bad input is named."""
+
+import numpy as np
+import pytest
+
+from cellcal import planning
+from cellcal.config import load_cell
+from cellcal.errors import PlanError
+from cellcal.geometry import Pose
+from cellcal.gls import normal_equations
+from cellcal.kinematics import UrArm
+from cellcal.model import Batch, State, evaluate
+from cellcal.observability import analyse
+from cellcal.references import reference_from_dict
+from cellcal.sensor_geometry import ideal_points, sensor_rays
+
+
+def _cell(cells_dir, name):
+    return load_cell(cells_dir / f"{name}.yaml")
+
+
+def _update(cell, section, **kw):
+    return cell.model_copy(update={section: getattr(cell, section).model_copy(update=kw)})
+
+
+@pytest.fixture(scope="module")
+def plans():
+    from conftest import CELLS
+    return {n: planning.plan(load_cell(CELLS / f"{n}.yaml"))
+            for n in ("stripe-plane", "point-sphere", "cell-stripe-plane")}
+
+
+@pytest.mark.parametrize("name", ["stripe-plane", "point-sphere", "cell-stripe-plane"])
+def test_every_planned_pose_passes_every_check(cells_dir, plans, name):
+    cell, p = _cell(cells_dir, name), plans[name]
+    arm = UrArm(cell.robot.model)
+    X = Pose.from_ur(cell.tool.initial)
+    ref = reference_from_dict(cell.reference.model_dump())
+    rays = sensor_rays(cell.sensor.kind, cell.sensor.points, cell.sensor.fov_deg)
+    assert 6 <= len(p.poses) <= cell.plan.poses
+    assert [pp.id for pp in p.poses] == list(range(len(p.poses)))
+    lo, hi = arm.joint_limits
+    box = cell.limits.workspace
+    for pp in p.poses:
+        F = arm.fk(pp.q)
+        assert np.allclose(F.as_matrix(), pp.T_base_flange.as_matrix(), atol=1e-9)
+        assert np.all(pp.q >= lo) and np.all(pp.q <= hi)
+        assert arm.manipulability(pp.q) >= cell.limits.min_singularity
+        assert np.all(F.t >= box.min) and np.all(F.t <= box.max)
+        T_sc = (F @ X).inverse() if cell.mount == "flange" else X.inverse() @ F
+        pts = ideal_points(rays, ref.transformed(T_sc), cell.sensor.range_m)
+        assert len(pts) >= planning.MIN_POINTS[cell.sensor.kind]
+        # the poses stay in the home's arm configuration (no branch flips)
+        assert np.max(np.abs(pp.q - p.home.q)) < 2.0
+    assert set(p.rejected) == set(planning.CHECKS)
+    assert p.accepted + sum(p.rejected.values()) == p.candidates
+
+
+def test_poses_excite_tilts_rolls_standoff_and_fov(cells_dir, plans):
+    cell, p = _cell(cells_dir, "stripe-plane"), plans["stripe-plane"]
+    X = Pose.from_ur(cell.tool.initial)
+    home_s = p.home.T_base_flange @ X
+    rel = [home_s.inverse() @ (pp.T_base_flange @ X) for pp in p.poses]
+    z_dirs = np.array([r.R[:, 2] for r in rel])
+    tilt = np.degrees(np.arccos(np.clip(z_dirs[:, 2], -1, 1)))
+    assert tilt.max() > 20                                      # tilted
+    tilt_axes = np.arctan2(z_dirs[:, 1], z_dirs[:, 0])
+    assert np.ptp(np.cos(tilt_axes)) > 1 and np.ptp(np.sin(tilt_axes)) > 1   # two axes
+    roll = np.degrees([np.arctan2(r.R[1, 0], r.R[0, 0]) for r in rel])
+    assert np.ptp(roll) > 60                                    # roll about the sensor axis
+
+
+def test_predictions_and_unobservable_directions(plans):
+    sp, ps, cs = plans["stripe-plane"], plans["point-sphere"], plans["cell-stripe-plane"]
+    for p in (sp, cs):
+        assert p.target_met and p.unobservable == []
+        assert all(s is not None and 0 < s <= 5e-5 for s in p.predicted_std_position)
+        assert all(s is not None and s <= np.radians(0.02) for s in p.predicted_std_orientation)
+    assert ps.predicted_std_orientation[2] is None
+    assert len(ps.unobservable) == 1 and "z axis (the beam)" in ps.unobservable[0].text
+    d = sp.to_dict()
+    assert d["format"] == "cellcal-plan" and len(d["poses"]) == len(sp.poses)
+    assert len(d["poses"][0]["flange"]) == 6 and len(d["poses"][0]["q"]) == 6
+
+
+def test_per_pose_information_adds_up_to_the_solver_normal_equations(cells_dir):
+    cell = _cell(cells_dir, "cell-stripe-plane")
+    pool = planning.build_pool(cell, n_candidates=60)
+    X = Pose.from_ur(cell.tool.initial)
+    ref = reference_from_dict(cell.reference.model_dump())
+    rays = sensor_rays("stripe", cell.sensor.points, cell.sensor.fov_deg)
+    from cellcal.dataset import Sample
+    samples = []
+    for T in pool.T_base_flange[:10]:
+        F = Pose.from_matrix(T)
+        pts = ideal_points(rays, ref.transformed(X.inverse() @ F), (0.155, 0.395))
+        samples.append(Sample(F, pts))
+    batch = Batch.from_samples(cell.mount, samples)
+    _, J, G = evaluate(pool.problem, batch, State(X, ref))
+    H = normal_equations(np.zeros(batch.mask.shape), J[..., pool.problem.free], G, batch.mask,
+                         np.ones(batch.mask.shape), planning.noise_model(cell)).H
+    assert np.allclose(pool.information[:10].sum(axis=0), H, rtol=1e-8, atol=1e-6 * abs(H).max())
+
+
+def test_design_beats_random_subsets_of_the_same_pool(cells_dir):
+    cell = _cell(cells_dir, "stripe-plane")
+    pool = planning.build_pool(cell, n_candidates=800)
+    targets = planning._targets(cell)
+    chosen, obs, _ = planning.select_greedy(pool, targets, 12, "D", stop_at_target=False)
+    assert len(chosen) == 12 == len(set(chosen))
+
+    def worst(o):
+        std = np.array(o.std_position + o.std_orientation, dtype=float)
+        return np.max(std / targets)
+    rng = np.random.default_rng(0)
+    random = [worst(analyse(pool.information[rng.choice(len(pool.q), 12, replace=False)]
+                            .sum(axis=0), pool.problem)) for _ in range(15)]
+    assert worst(obs) < np.min(random)
+    for crit in ("E", "A", "Ds"):
+        _, o, _ = planning.select_greedy(pool, targets, 12, crit, stop_at_target=False)
+        assert worst(o) < np.median(random)
+    with pytest.raises(ValueError, match="criterion"):
+        planning.select_greedy(pool, targets, 12, "X")
+
+
+def test_unknown_robot_model(cells_dir):
+    cell = _update(_cell(cells_dir, "stripe-plane"), "robot", model="UR99")
+    with pytest.raises(PlanError, match=r"robot.model.*UR99.*UR5e"):
+        planning.plan(cell)
+
+
+def test_home_that_cannot_see_the_reference(cells_dir):
+    cell = _cell(cells_dir, "point-sphere")
+    far = cell.reference.model_copy(update={"center": [0.3, -0.55, 0.175]})
+    with pytest.raises(PlanError, match=r"home pose cannot see the reference: 0 of 1 rays"):
+        planning.plan(cell.model_copy(update={"reference": far}))
+
+
+def test_workspace_that_leaves_too_few_poses(cells_dir):
+    cell = _cell(cells_dir, "stripe-plane")
+    limits = cell.limits.model_copy(update={"workspace": cell.limits.workspace.model_copy(
+        update={"min": [0.095, -0.555, 0.495], "max": [0.105, -0.545, 0.505]})})
+    with pytest.raises(PlanError) as e:
+        planning.plan(cell.model_copy(update={"limits": limits}), n_candidates=300)
+    msg = str(e.value)
+    assert "too few reachable poses" in msg and "of 300 candidates" in msg
+    assert "workspace:" in msg
+
+
+def test_singularity_threshold_rejects(cells_dir):
+    cell = _update(_cell(cells_dir, "stripe-plane"), "limits", min_singularity=0.27)
+    pool = planning.build_pool(cell, n_candidates=300)
+    assert pool.rejected["singularity"] > 0
+    assert np.all(UrArm("UR5e").manipulability_batch(pool.q) >= 0.27)
