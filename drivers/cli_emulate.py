@@ -10,6 +10,7 @@ import importlib
 
 EMULATOR_MODULES: list[str] = [
     "cellcal.drivers.sensors.cli_emulate",
+    "cellcal.drivers.ur.cli_emulate_ur",
 ]
 
 

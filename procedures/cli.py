@@ -20,6 +20,7 @@ COMMAND_MODULES = [
     "cellcal.cli.plan",
     "cellcal.drivers.cli_simulate",
     "cellcal.drivers.cli_emulate",
+    "cellcal.drivers.cli_robot",
     "cellcal.drivers.sensors.cli_read",
     "cellcal.procedures.cli_calibrate",
     "cellcal.procedures.cli_verify",

@@ -1,0 +1,64 @@
+"""``cellcal robot status --host H [--json]``: what the UR driver sees of a robot.
+
+Connects like a calibration run does (dashboard, RTDE receive, RTDE control: this uploads
+ur_rtde's control script, which replaces a program running on the robot, and stops it again on
+exit), prints model, version, serial, safety state, the flange pose (UR pose in m and rad, and
+mm/deg), the joints and the active TCP. ``--json`` prints exactly
+``{"flange": pose, "q": [6], "tcp": pose, "model": str, "version": str, "safety": str}``
+(m, rad). An unreachable robot is one line naming the address, exit status 2.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import numpy as np
+
+from cellcal.config import load_cell
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser("robot", help="talk to the UR robot (status)")
+    actions = parser.add_subparsers(dest="robot_action", metavar="ACTION", required=True)
+    status = actions.add_parser("status", help="model, version, flange pose, joints, TCP, safety")
+    status.add_argument("--host", help="robot address (default: robot.host of --cell)")
+    status.add_argument("--cell", help="a cell YAML to take the host from")
+    status.add_argument("--json", action="store_true", help="JSON on stdout (m, rad)")
+    status.set_defaults(handler=run_status)
+
+
+def _fmt(v, digits: int) -> str:
+    return "[" + ", ".join(f"{round(float(x), digits) + 0.0:.{digits}f}" for x in v) + "]"
+
+
+def run_status(args) -> int:
+    from cellcal.drivers.ur.robot import UrRobot
+
+    host = args.host
+    if host is None and args.cell:
+        host = load_cell(args.cell).robot.host
+    if not host:
+        print("cellcal robot: give --host ADDRESS (or --cell CELL.yaml)", file=sys.stderr)
+        return 2
+    robot = UrRobot(host)
+    try:
+        info = robot.connect()
+        state = robot.read_state()
+    finally:
+        robot.close()
+    flange = state.T_base_flange.as_ur()
+    tcp = state.T_flange_tcp.as_ur()
+    if args.json:
+        print(json.dumps({"flange": flange.tolist(), "q": state.q.tolist(), "tcp": tcp.tolist(),
+                          "model": info.model, "version": info.version, "safety": state.safety}))
+        return 0
+    mm_deg = lambda p: np.concatenate([p[:3] * 1000.0, np.degrees(p[3:])])  # noqa: E731
+    print(f"{info.model} at {host}: PolyScope {info.version}, serial {info.serial}")
+    print(f"safety:  {state.safety}")
+    print(f"flange:  {_fmt(flange, 6)} (m, rad; UR pose, rotation vector)")
+    print(f"         {_fmt(mm_deg(flange), 3)} (mm, deg)")
+    print(f"joints:  {_fmt(np.degrees(state.q), 3)} deg")
+    print(f"TCP:     {_fmt(tcp, 6)} (m, rad)")
+    print(f"         {_fmt(mm_deg(tcp), 3)} (mm, deg)")
+    return 0

@@ -1,0 +1,159 @@
+"""A loopback UR controller that the real ur_rtde client talks to; run it as its own process.
+
+``python -m cellcal.drivers.ur.emulator --host 127.0.0.5 --model UR5e [--speedup 10]
+[--fault protective_stop@0.5] [--cell CELL.yaml]`` (or ``cellcal emulate ur``). It listens on
+RTDE 30004, dashboard 29999 and script 30003 of ``--host`` (any 127.x.y.z), prints one line
+saying so, and runs until SIGINT/SIGTERM. The ur_rtde constructors hold the GIL, so the
+emulator must not share a process with the client.
+
+Time: the ticker wakes every 2 ms (8 ms for a 3.x version), sleeping to the next tick; each
+tick advances simulated time by ``tick * speedup``, so motion is ``speedup`` times faster while
+RTDE still streams at 500 Hz (125 Hz) of wall-clock time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+import sys
+import threading
+import time
+
+from .emu_controller import FAULT_KINDS, Controller
+from .emu_dashboard import DashboardServer
+from .emu_net import TcpService
+from .emu_rtde import RtdeServer
+from .emu_script_port import ScriptPortServer
+
+RTDE_PORT, DASHBOARD_PORT, SCRIPT_PORT = 30004, 29999, 30003
+log = logging.getLogger(__name__)
+
+
+class Emulator:
+    """The controller plus its three services on ``host``. ``start()``, ``run()``, ``close()``."""
+
+    def __init__(self, host: str, ctl: Controller) -> None:
+        self.host, self.ctl = host, ctl
+        self.rtde = RtdeServer(ctl)
+        self.services = [
+            TcpService(host, RTDE_PORT, self.rtde.handler, "rtde"),
+            TcpService(host, DASHBOARD_PORT, DashboardServer(ctl).handler, "dashboard"),
+            TcpService(host, SCRIPT_PORT, ScriptPortServer(ctl).handler, "script"),
+        ]
+        ctl.on_drop = self._drop
+        ctl.on_data_stop = self.rtde.stop_data
+        self._stop = threading.Event()
+
+    def _drop(self, down_s: float) -> None:
+        for s in self.services:
+            s.drop(down_s)
+
+    def start(self) -> None:
+        for s in self.services:
+            try:
+                s.start()
+            except OSError as e:
+                self.close()
+                raise OSError(f"cannot listen on {self.host}:{s.port}: {e.strerror or e}") from None
+
+    def run(self) -> None:
+        """Tick until ``stop()``: sleep to each tick's deadline, never busy-poll."""
+        tick_s = self.ctl.tick_s
+        next_t = time.monotonic()
+        n = 0
+        while not self._stop.is_set():
+            self.ctl.tick()
+            self.rtde.broadcast(n)
+            n += 1
+            next_t += tick_s
+            delay = next_t - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            elif delay < -10 * tick_s:  # fell far behind (machine busy): do not burst
+                next_t = time.monotonic()
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    def close(self) -> None:
+        self._stop.set()
+        for s in self.services:
+            s.close()
+
+
+def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
+    p = parser or argparse.ArgumentParser(prog="cellcal emulate ur",
+                                          description="a loopback UR controller for ur_rtde")
+    p.add_argument("--host", default="127.0.0.5", help="a 127.x.y.z address to listen on")
+    p.add_argument("--model", default="UR5e", help="UR3e, UR5e, UR10e, UR16e, UR20, UR30")
+    p.add_argument("--version", default="5.11.1.108318",
+                   help="PolyScope version reported (>= 5.11, or 3.x for 125 Hz)")
+    p.add_argument("--serial", default="20235500042", help="serial number (digits)")
+    p.add_argument("--speedup", type=float, default=1.0, help="simulated time per wall time")
+    p.add_argument("--fault", action="append", default=[], metavar="KIND[@AT]",
+                   help=f"arm a fault ({', '.join(FAULT_KINDS)}), firing at path fraction AT "
+                        "(default 0.5) of the next move; may repeat")
+    p.add_argument("--down-s", type=float, default=0.0,
+                   help="with the drop fault: seconds the ports refuse connections")
+    p.add_argument("--cell", help="a cell YAML: its simulation truth (repeatability) is used")
+    p.add_argument("--seed", type=int, default=None, help="seed of the truth's random source")
+    p.add_argument("--q-start", type=float, nargs=6, default=None, metavar="Q",
+                   help="start joints (rad)")
+    p.add_argument("--log", default="WARNING", help="log level (INFO shows the events)")
+    return p
+
+
+def controller_from_args(args) -> Controller:
+    world = None
+    model = args.model
+    if args.cell:
+        from cellcal.config import load_cell
+        from cellcal.drivers.sim.world import SimWorld
+        cell = load_cell(args.cell)
+        world = SimWorld.from_cell(cell, seed=args.seed)
+        model = cell.robot.model
+    if not all(c.isdigit() for c in args.serial):
+        raise ValueError(f"--serial must be digits, got '{args.serial}'")
+    ctl = Controller(model=model, version=args.version, serial=args.serial,
+                     speedup=args.speedup, q_start=args.q_start, world=world)
+    for spec in args.fault:
+        kind, _, at = spec.partition("@")
+        ctl.arm_fault(kind, at=float(at) if at else 0.5, down_s=args.down_s)
+    return ctl
+
+
+def serve(args) -> int:
+    """Start, print where it listens, tick until a signal. Exit status 0, or 2 on a bad start."""
+    logging.basicConfig(level=getattr(logging, str(args.log).upper(), logging.WARNING),
+                        format="%(asctime)s emulator %(message)s", stream=sys.stderr)
+    try:
+        ctl = controller_from_args(args)
+    except ValueError as e:
+        print(f"cellcal emulate ur: {e}", file=sys.stderr)
+        return 2
+    emu = Emulator(args.host, ctl)
+    try:
+        emu.start()
+    except OSError as e:
+        print(f"cellcal emulate ur: {e}", file=sys.stderr)
+        return 2
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: emu.stop())
+    v = ".".join(str(x) for x in ctl.version)
+    print(f"UR emulator {ctl.model} (PolyScope {v}, {ctl.rate_hz:g} Hz, speedup {ctl.speedup:g}) "
+          f"listening on {args.host}: RTDE {RTDE_PORT}, dashboard {DASHBOARD_PORT}, "
+          f"script {SCRIPT_PORT}", flush=True)
+    try:
+        emu.run()
+    finally:
+        emu.close()
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return serve(build_parser().parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
