@@ -85,8 +85,9 @@ def open_devices(cell: CellConfig, dry_run: bool = False, realtime: bool = False
         return open_sim(cell, realtime)
     sim = open_sim(cell) if "sim" in (cell.robot.driver, cell.sensor.driver) else None
     if cell.robot.driver == "ur":
-        from cellcal.drivers.ur import UrRobot  # noqa: PLC0415
-        robot: Robot = UrRobot.from_config(cell.robot, cell.limits)
+        from cellcal.drivers.ur.robot import UrRobot  # noqa: PLC0415
+        robot: Robot = UrRobot(cell.robot.host, limits=cell.limits,
+                               settle_packets=cell.robot.settle_packets)
     else:
         robot = sim.robot
     if cell.sensor.driver in ("serial", "modbus"):

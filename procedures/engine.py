@@ -172,17 +172,19 @@ class Engine:
         reads = [np.asarray(self.sensor.read_points(step.timeout_s), dtype=float).reshape(-1, 3)
                  for _ in range(max(1, step.averaging))]
         points, spread = average_reads(reads)
-        self._last = Measurement(points, state, spread, len(reads))
+        extra = {"spread_m": spread} if spread is not None else {}
+        last = getattr(self.sensor, "last", None)   # a driver that averages on its own
+        if len(reads) == 1 and hasattr(last, "to_extra"):
+            extra = dict(last.to_extra())
+        self._last = Measurement(points, state, spread, len(reads), extra)
         return self._last
 
     def _record(self, step: Record) -> Sample:
         m = self._last
         if m is None:
             raise TypeError("a Record step needs a Measure before it")
-        extra = {"spread": m.spread_m} if m.spread_m is not None else {}
         sample = Sample(flange=m.state.T_base_flange, points=m.points,
-                        q=_q6(m.state.q), t=now_iso(), id=step.pose_id,
-                        extra=extra)
+                        q=_q6(m.state.q), t=now_iso(), id=step.pose_id, extra=dict(m.extra))
         if self.writer is not None:
             self.writer.append(sample)
         self.recorded.append(sample)

@@ -80,6 +80,7 @@ class Measurement:
     state: RobotState
     spread_m: Optional[float] = None
     reads: int = 1
+    extra: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
