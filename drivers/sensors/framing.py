@@ -79,6 +79,9 @@ class BinaryFramer:
                 self._skip()
                 continue
             if len(self.buffer) < n:
+                if self._later_frame():  # a false STX (noise) claimed a long frame
+                    self._skip()
+                    continue
                 break
             candidate = self.buffer[:n]
             try:
@@ -90,6 +93,21 @@ class BinaryFramer:
             self.buffer = self.buffer[n:]
             self._hunting = False
         return frames
+
+    def _later_frame(self) -> bool:
+        """Is there a whole, valid frame starting at a later STX in the buffer?"""
+        stx = bytes([self.spec.stx])
+        i = self.buffer.find(stx, 1)
+        while i > 0:
+            n = frame_length(self.spec, self.buffer[i:])
+            if n is not None and 4 <= n <= len(self.buffer) - i:
+                try:
+                    check_frame(self.spec, self.buffer[i:i + n])
+                    return True
+                except BadFrame:
+                    pass
+            i = self.buffer.find(stx, i + 1)
+        return False
 
     def _skip(self) -> None:
         """Drop this STX and hunt for the next one."""

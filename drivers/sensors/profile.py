@@ -17,7 +17,7 @@ from typing import Annotated, Literal, Optional, Union
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from cellcal.config import load_yaml, validation_error_to_config_error
+from cellcal.config import load_yaml
 from cellcal.errors import ConfigError
 
 #: config/sensors/ in the repository: the repo root is the parent of drivers/.
@@ -319,8 +319,28 @@ def load_profile(name_or_path: str | Path, profiles_dir: str | Path | None = Non
     try:
         profile = SensorProfile.model_validate(data)
     except ValidationError as e:
-        raise validation_error_to_config_error(str(path), e) from None
+        raise _config_error(str(path), e) from None
     return profile
+
+
+_FORMATS = {"ascii", "binary", "binary_chunked", "modbus_point", "modbus_stripe"}
+
+
+def _config_error(path: str, err: ValidationError) -> ConfigError:
+    """The first error as a ``ConfigError`` naming the file and the dotted field (the protocol
+    format tag that pydantic puts in the location is left out)."""
+    first = err.errors()[0]
+    field = ""
+    for i, part in enumerate(first["loc"]):
+        if i == 1 and first["loc"][0] == "protocol" and part in _FORMATS:
+            continue
+        field += f"[{part}]" if isinstance(part, int) else ("." if field else "") + str(part)
+    msg = {"missing": "missing field", "extra_forbidden": "unknown field"}.get(
+        first["type"], first["msg"].removeprefix("Value error, "))
+    more = len(err.errors()) - 1
+    if more:
+        msg += f" (and {more} more problem{'s' * (more > 1)})"
+    return ConfigError(path, field or None, msg)
 
 
 def list_profiles(profiles_dir: str | Path | None = None) -> list[str]:
