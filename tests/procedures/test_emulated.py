@@ -1,0 +1,136 @@
+"""The procedures end to end on the loopback emulators, through the real ur_rtde and pymodbus
+clients: the demo, Ctrl-C mid-move, a run killed mid-way and resumed, a failing device check."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from cellcal.dataset import read_dataset
+from cellcal.geometry import Pose
+from cellcal.procedures.cli import main
+from cellcal.procedures.demo import SENSOR_TRUTH
+from cellcal.solver import solve
+
+from emulated import emulated_cell
+
+ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
+
+
+def _calibrate_process(cell: Path, out: Path, *extra: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "cellcal.procedures.cli", "calibrate",
+                             "--config", str(cell), "--yes", "--out", str(out), *extra],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            env=ENV)
+
+
+def _wait(cond, timeout_s: float, what: str):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        value = cond()
+        if value:
+            return value
+        time.sleep(0.02)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def test_demo_json_and_truth_within_reported_sigma(tmp_path, capsys):
+    rc = main(["demo", "--json", "--out", str(tmp_path / "demo")])
+    out = capsys.readouterr().out.strip().splitlines()
+    assert rc == 0
+    summary = json.loads(out[-1])
+    assert set(summary) == {"calibration", "verify_before_swap", "verify_after_swap",
+                            "recalibration", "dataset", "report"}
+    assert summary["verify_before_swap"] == {"pass": True}
+    assert summary["verify_after_swap"] == {"pass": False}
+    for stage in ("calibration", "recalibration"):
+        assert set(summary[stage]) == {"error_mm", "error_deg"}
+        assert 0 < summary[stage]["error_mm"] < 0.3 and summary[stage]["error_deg"] < 0.03
+    assert Path(summary["report"]).exists()
+    # the first calibration, solved again from its dataset: truth within 3 reported sigma
+    res = solve(read_dataset(summary["dataset"]))
+    spec, truth = res.to_spec_dict(), Pose.from_ur(SENSOR_TRUTH)
+    err_p = res.sensor_pose.t - truth.t
+    err_o = (res.sensor_pose.inverse() @ truth).log()[3:]
+    assert np.all(np.abs(err_p) <= 3 * np.array(spec["std"]["position"])), err_p
+    assert np.all(np.abs(err_o) <= 3 * np.array(spec["std"]["orientation"])), err_o
+    # the dataset came through the real drivers: UR model and version from the emulator
+    header = json.loads(Path(summary["dataset"]).read_text().splitlines()[0])
+    assert header["robot"]["version"].startswith("5.") and "truth" not in header
+
+
+def test_ctrl_c_mid_move_leaves_the_robot_stopped(tmp_path):
+    with emulated_cell(tmp_path, speedup=0.5) as cell:
+        proc = _calibrate_process(cell.path, tmp_path / "run")
+        try:
+            # wait for a plan move (not the zero-length move home) to be under way
+            def moving():
+                if not (tmp_path / "run" / "calibration.jsonl").exists():
+                    return None
+                t = cell.control.truth()
+                return t if t["moving"] else None
+            during = _wait(moving, 30, "a move")
+            proc.send_signal(signal.SIGINT)
+            rc = proc.wait(15)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        err = proc.stderr.read()
+        assert rc == 130, err
+        assert "interrupted" in err and "Traceback" not in err
+        t1 = cell.control.truth()
+        time.sleep(0.3)
+        t2 = cell.control.truth()
+        assert not t1["moving"] and not t2["moving"]
+        assert np.allclose(t1["q"], t2["q"], atol=1e-9)                  # it stays put
+        # stopped short of the target the move was heading for
+        assert np.max(np.abs(np.subtract(t2["q"], during["q_target"]))) > 1e-3
+
+
+def test_killed_run_resumes_losing_no_finished_pose(tmp_path):
+    with emulated_cell(tmp_path, speedup=4.0) as cell:
+        ds = tmp_path / "run" / "calibration.jsonl"
+        proc = _calibrate_process(cell.path, tmp_path / "run")
+        try:
+            _wait(lambda: ds.exists() and len(ds.read_text().splitlines()) >= 1 + 4, 60,
+                  "4 recorded poses")
+            proc.send_signal(signal.SIGKILL)
+            proc.wait(10)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        kept = ds.read_bytes()
+        kept_lines = [s for s in kept.decode().split("\n") if s]
+        assert 1 + 4 <= len(kept_lines) < 1 + 20
+        rc = main(["calibrate", "--config", str(cell.path), "--yes", "--resume", str(ds)])
+        assert rc == 0
+        lines = ds.read_text().splitlines()
+        complete = kept_lines if kept.endswith(b"\n") else kept_lines[:-1]
+        assert lines[:len(complete)] == complete                       # nothing lost
+        plan = json.loads(Path(str(ds) + ".plan.json").read_text())
+        ids = [json.loads(s)["id"] for s in lines[1:]]
+        assert ids == [p["id"] for p in plan["poses"]]                 # each pose exactly once
+
+
+def test_failing_devices_stop_the_run_before_any_motion(tmp_path, capsys):
+    with emulated_cell(tmp_path, speedup=20.0, changes={}) as cell:
+        cell.control.fault("protective_stop", at=None)
+        text = cell.path.read_text().replace(cell.sensor.port, "127.0.0.1:9")  # nobody there
+        cell.path.write_text(text)
+        before = cell.control.truth()
+        rc = main(["calibrate", "--config", str(cell.path), "--yes", "--out",
+                   str(tmp_path / "run")])
+        err = capsys.readouterr().err
+        assert rc == 2
+        assert len(err.strip().splitlines()) == 1 and "nothing moved" in err
+        assert "robot" in err and "sensor" in err and "127.0.0.1:9" in err
+        after = cell.control.truth()
+        assert after["q"] == before["q"] and not after["moving"]
+        assert not (tmp_path / "run" / "calibration.jsonl").exists()
