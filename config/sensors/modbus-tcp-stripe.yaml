@@ -26,6 +26,7 @@ protocol:
     "3": "illegal data value"
     "4": "server device failure"
     "6": "server device busy"
+    "11": "gateway target device failed to respond"
 emulator:
   distance_m: 0.2
   noise_m: 5.0e-6

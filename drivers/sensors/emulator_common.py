@@ -72,6 +72,11 @@ class Faults:
         with self._lock:
             self._queue.extend(k or "" for k in kinds)
 
+    def clear(self) -> None:
+        """Forget the queued faults (rates stay)."""
+        with self._lock:
+            self._queue.clear()
+
     def next(self) -> str | None:
         with self._lock:
             if self._queue:

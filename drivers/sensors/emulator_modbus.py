@@ -97,8 +97,12 @@ class ModbusEmulator:
 
     async def _serve(self) -> None:
         proto = self.profile.protocol
-        device = SimDevice(id=self.device_id, action=self._action, simdata=[SimData(
-            address=proto.address, count=proto.count, values=0, datatype=DataType.REGISTERS)])
+        def block():
+            return [SimData(address=proto.address, count=proto.count, values=0,
+                            datatype=DataType.REGISTERS)]
+        device = [SimDevice(id=self.device_id, action=self._action, simdata=block())]
+        if self.device_id != 0:  # id 0: every other device id on the line
+            device.append(SimDevice(id=0, action=self._absent, simdata=block()))
         if self.profile.link.transport == "modbus_tcp":
             server = ModbusTcpServer(device, address=(self.host, self._want_port),
                                      trace_packet=self._trace)
@@ -135,6 +139,14 @@ class ModbusEmulator:
             block = encode_stripe_registers(self.profile, points)
         offset = self.profile.protocol.address - start_address
         registers[offset:offset + len(block)] = block
+        return None
+
+    async def _absent(self, *_args):
+        """A request for another device id: on an RTU line nobody answers; a TCP gateway
+        answers exception 0x0B (target device failed to respond)."""
+        if self.profile.link.transport == "modbus_tcp":
+            return ExcCodes.GATEWAY_NO_RESPONSE
+        self._wire_fault = "timeout"
         return None
 
     def _trace(self, sending: bool, packet: bytes) -> bytes:
