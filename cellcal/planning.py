@@ -23,15 +23,19 @@ Each accepted candidate gets its information matrix over the solver's parameters
 reference parameters) from the ideal points at the nominal values and the noise model of the
 config (sensor noise reduced by ``sqrt(averaging)``, the robot repeatability correlated over a
 pose's points), ``H_k = J^T Sigma^-1 J``; information adds over poses. Poses are then chosen
-greedily: ``D`` maximises ``log det`` of the total (within the observable subspace), ``E``
-minimises the largest eigenvalue of the sensor pose's covariance scaled by the targets. The
-selection stops once every determined sensor component reaches ``plan.target_std_mm`` /
-``target_std_deg`` (and at least ``min_poses`` are chosen), or at ``plan.poses``. The chosen
-poses are ordered nearest-neighbour in joint space from home.
+greedily (criteria ``CRITERIA``, computed within the subspace the whole pool can observe):
+``D`` maximises ``log det`` of the total information, ``Ds`` that of the sensor pose's marginal,
+``A`` minimises the trace and ``E`` the largest eigenvalue of the sensor pose's covariance
+scaled by the targets. The greedy stops once every determined sensor component reaches
+``plan.target_std_mm`` / ``target_std_deg`` (and at least ``min_poses`` are chosen), or at
+``plan.poses``. Then Fedorov-style exchanges (swap a chosen pose for a pool pose while the worst
+target-scaled variance drops) try to reach the target with fewer poses, within ``REFINE_S``
+seconds. The chosen poses are ordered nearest-neighbour in joint space from home.
 """
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 from typing import Optional
 
@@ -57,6 +61,8 @@ MIN_POINTS = {"point": 1, "stripe": 3, "cloud": 6}
 RANGE_MARGIN_M = 0.005
 Q_SEED = np.array([0.0, -1.57, 1.57, -1.57, -1.57, 0.0])
 SPHERE_USE = 0.8         # share of a sphere's radius the pivot is moved off its crown
+EXCHANGE_POOL = 800      # candidates the exchange step considers (best D gain)
+REFINE_S = 3.0           # seconds of exchange refinement after the greedy selection
 FOV_USE = 0.7            # share of the half field of view the pivot is moved across
 
 
@@ -309,10 +315,14 @@ def _score(M: np.ndarray, criterion: str, back: np.ndarray) -> np.ndarray:
 
 def select_greedy(pool: CandidatePool, targets: np.ndarray, max_poses: int,
                   criterion: str = "D", min_poses: int = 1,
-                  stop_at_target: bool = True) -> tuple[list[int], Observability, bool]:
+                  stop_at_target: bool = True, refine_s: float = 0.0,
+                  ) -> tuple[list[int], Observability, bool]:
     """Greedy optimal design over the pool: ``(chosen indices, prediction, target met)``.
 
-    ``targets`` (6,): one-sigma goals, m then rad, for the sensor pose components.
+    ``targets`` (6,): one-sigma goals, m then rad, for the sensor pose components. With
+    ``refine_s > 0`` the greedy set is then improved by exchanges (``_exchange``) for up to that
+    many seconds: to reach the target within ``max_poses`` if greedy did not, then to meet it
+    with fewer poses (each smaller size starts from the greedy prefix).
     """
     if criterion not in CRITERIA:
         raise ValueError(f"criterion is one of {', '.join(CRITERIA)}, got {criterion!r}")
@@ -354,7 +364,67 @@ def select_greedy(pool: CandidatePool, targets: np.ndarray, max_poses: int,
         met = _meets(obs, judged, targets)
         if stop_at_target and met and len(chosen) >= min_poses:
             break
+    if refine_s > 0 and stop_at_target and use:
+        deadline = time.monotonic() + refine_s
+        A0 = np.eye(r) * (1e-6 / max(K, 1))
+        bs = back * tscale[:, None]
+        # exchange within a short list: the poses that add most to the greedy total (D gain)
+        gain = np.linalg.slogdet(A[None] + Hr)[1]
+        short = np.union1d(np.argsort(-gain)[:EXCHANGE_POOL], chosen)
+        where = {int(k): i for i, k in enumerate(short)}
+        Hs = Hr[short]
+
+        def exchange(S):
+            return [int(short[i]) for i in _exchange(Hs, A0, [where[k] for k in S], bs,
+                                                     deadline)]
+
+        def check(S):
+            o = analyse(H[S].sum(axis=0), problem)
+            return o, _meets(o, judged, targets)
+        if not met:                       # at max_poses: try exchanges to reach the target
+            S = exchange(chosen)
+            o, m = check(S)
+            if m:
+                chosen, obs, met = S, o, m
+        n = len(chosen) - 1
+        while met and n >= max(min_poses, 1) and time.monotonic() < deadline:
+            S = exchange(chosen[:n])
+            o, m = check(S)
+            if not m:
+                break
+            chosen, obs, met = S, o, m
+            n -= 1
     return chosen, obs, met
+
+
+def _worst_variance(M: np.ndarray, back: np.ndarray) -> np.ndarray:
+    """Largest target-scaled sensor variance of (K, r, r) totals (<= 1: every target met)."""
+    C = np.linalg.inv(M)
+    return np.einsum("si,kij,sj->ks", back, C, back).max(axis=1)
+
+
+def _exchange(Hr: np.ndarray, A0: np.ndarray, S: list[int], back: np.ndarray,
+              deadline: float, max_passes: int = 3) -> list[int]:
+    """Fedorov-style exchange: swap members of ``S`` for pool poses while the worst
+    target-scaled variance of the sensor pose drops (up to ``max_passes`` sweeps)."""
+    S = list(S)
+    A = A0 + Hr[S].sum(axis=0)
+    cur = float(_worst_variance(A[None], back)[0])
+    for _ in range(max_passes):
+        improved = False
+        for pos in range(len(S)):
+            if time.monotonic() > deadline:
+                return S
+            base = A - Hr[S[pos]]
+            vals = _worst_variance(base[None] + Hr, back)
+            vals[S] = np.inf
+            j = int(np.argmin(vals))
+            if vals[j] < cur * (1 - 1e-9):
+                S[pos], A, cur = j, base + Hr[j], float(vals[j])
+                improved = True
+        if not improved:
+            break
+    return S
 
 
 def _order(q_home: np.ndarray, q: np.ndarray) -> list[int]:
@@ -372,7 +442,8 @@ def _order(q_home: np.ndarray, q: np.ndarray) -> list[int]:
 
 def plan(cell: CellConfig, *, T_base_flange_home: Optional[Pose] = None, q_home=None,
          n_candidates: Optional[int] = None, max_poses: Optional[int] = None,
-         criterion: str = "D", min_poses: int = 6, seed: Optional[int] = None) -> Plan:
+         criterion: str = "D", min_poses: int = 6, seed: Optional[int] = None,
+         refine_s: float = REFINE_S) -> Plan:
     """A checked, optimally designed plan for ``cell`` (see the module doc).
 
     Raises ``PlanError`` (unknown robot model, a home that cannot see the reference, too few
@@ -389,7 +460,7 @@ def plan(cell: CellConfig, *, T_base_flange_home: Optional[Pose] = None, q_home=
                         f"passed the checks, {need} needed (rejected - {why or 'none'}); "
                         f"widen limits.workspace or reduce plan.tilt_deg / roll_deg / standoff_m")
     chosen, obs, met = select_greedy(pool, _targets(cell), n_max, criterion,
-                                     min_poses=need)
+                                     min_poses=need, refine_s=refine_s)
     order = _order(pool.home.q, pool.q[chosen])
     poses = [PlannedPose(i, Pose.from_matrix(pool.T_base_flange[chosen[k]]),
                          pool.q[chosen[k]].copy()) for i, k in enumerate(order)]
