@@ -44,6 +44,7 @@ class ModbusEmulator:
         self.device_id = profile.link.default_device_id if device_id is None else device_id
         self.host, self._want_port = host, port
         self.requests = 0
+        self.source_errors: list[str] = []  # a source that raised: answered as a device error
         self.port = ""
         self._rng = random.Random(seed)
         self._wire_fault: str | None = None
@@ -131,8 +132,13 @@ class ModbusEmulator:
             return ExcCodes(int(self.profile.emulator.error_code, 0))
         if fault in ("timeout", "garbage", "cutoff"):
             self._wire_fault = fault
-        points = np.zeros((0, 3)) if fault == "out_of_range" else \
-            np.asarray(self.source(), float).reshape(-1, 3)
+        try:
+            points = np.zeros((0, 3)) if fault == "out_of_range" else \
+                np.asarray(self.source(), float).reshape(-1, 3)
+        except Exception as e:  # the world could not measure: the device reports a failure
+            self.source_errors.append(f"{type(e).__name__}: {e}")
+            self._wire_fault = None
+            return ExcCodes(int(self.profile.emulator.error_code, 0))
         if isinstance(self.profile.protocol, ModbusPointProtocol):
             block = encode_point_registers(self.profile, points)
         else:

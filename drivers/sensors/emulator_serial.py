@@ -42,6 +42,7 @@ class SerialEmulator:
         self.channels = channels
         self.pace = pace
         self.requests = 0
+        self.source_errors: list[str] = []  # a source that raised: answered as a device error
         self._rng = random.Random(seed)
         self._stop = threading.Event()
         self._master = self._slave = -1
@@ -134,7 +135,11 @@ class SerialEmulator:
             return None
         if fault == "error":
             return self._error_reply()
-        good = self._reply(start, out_of_range=(fault == "out_of_range"))
+        try:
+            good = self._reply(start, out_of_range=(fault == "out_of_range"))
+        except Exception as e:  # the world could not measure: the device reports a failure
+            self.source_errors.append(f"{type(e).__name__}: {e}")
+            return self._error_reply()
         if good is None:  # out of range reported as an error code (Dimetix)
             return self._error_reply(self.profile.emulator.out_of_range_code)
         if fault == "garbage":

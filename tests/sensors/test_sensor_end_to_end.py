@@ -211,3 +211,43 @@ def test_emulator_stopped_means_timeout_or_lost_link_not_a_number():
     with pytest.raises(DeviceError):
         s.read_points(0.4)
     s.close()
+
+
+@pytest.mark.parametrize("name", ["sick-od-mini", "baumer-om30-modbus"])
+def test_a_failing_source_is_a_device_error_and_the_emulator_carries_on(name):
+    state = {"fail": True}
+
+    def source():
+        if state["fail"]:
+            raise RuntimeError("the simulated robot has not reported a pose yet")
+        return np.array([[0, 0, 0.036]])
+
+    p = load_profile(name)
+    with start_emulator(p, source) as em, make_sensor(p, em.port) as s:
+        with pytest.raises(DeviceErrorReply):
+            s.read_points(1.0)
+        assert em.source_errors and "not reported a pose" in em.source_errors[0]
+        state["fail"] = False
+        assert s.read_points(1.0)[0, 2] == pytest.approx(0.036, abs=1e-6)
+
+
+@pytest.mark.parametrize("name", ["panasonic-hl-g1", "modbus-tcp-stripe", "sick-profiler2"])
+def test_emulator_backed_by_the_simulated_world(name):
+    """The world's ``measure_now`` is the source: the driver reads what the world measures."""
+    from cellcal.drivers.sim.world import SimWorld
+    from cellcal.geometry import Pose
+    from cellcal.references import Plane
+    from cellcal.sensor_geometry import sensor_rays
+
+    p = load_profile(name)
+    n = {"point": 1}.get(p.kind, p.protocol.pairs if p.protocol.format == "modbus_stripe" else 200)
+    world = SimWorld(mount="flange", sensor_pose=Pose.identity(),
+                     reference=Plane([0.0, 0.0, 1.0], p.emulator.distance_m),
+                     rays=sensor_rays(p.kind, n, 10.0), range_m=p.range_m, noise_m=0.0,
+                     repeatability_m=0.0, repeatability_rad=0.0, seed=1)
+    world.settle(Pose.identity())
+    expected = world.measure_now()
+    assert len(expected) == n
+    with start_emulator(p, world.measure_now) as em, make_sensor(p, em.port) as s:
+        got = s.read_points(1.5)
+    np.testing.assert_allclose(got, expected, atol=tolerance(p) + 1e-12)
