@@ -4,7 +4,9 @@ point-to-surface error of every measured point.
 For ``mount: flange`` a point is ``p_base = T_base_flange @ T_flange_sensor @ p_sensor`` and its
 error is its signed distance to the stored reference (base frame); for ``mount: cell``,
 ``p_flange = T_base_flange^-1 @ T_base_sensor @ p_sensor`` against the reference in the flange
-frame. Pass: ``rms <= tolerances.verify_rms_mm`` and ``max_abs <= tolerances.verify_max_mm``.
+frame. Isolated spikes (beyond 6 robust sigmas of the median error, see ``inliers``) are left
+out and counted. Pass: ``rms <= tolerances.verify_rms_mm``, ``max_abs <=
+tolerances.verify_max_mm`` and at most 5 % of the points left out.
 Exit status 0 pass, 1 fail, 2 could not run. Metres inside; mm on screen.
 """
 
@@ -45,6 +47,18 @@ class VerifyOutcome:
     def to_json_dict(self) -> dict:
         return {"pass": bool(self.passed), "rms": float(self.rms),
                 "max_abs": float(self.max_abs), "tolerance": float(self.tolerance)}
+
+
+MAX_OUTLIER_SHARE = 0.05
+
+
+def inliers(e: np.ndarray, floor_m: float) -> np.ndarray:
+    """Points that are not isolated spikes: within 6 robust sigmas (1.4826 MAD, at least
+    ``floor_m``) of the median error. A sensor that moved shifts the errors coherently, which
+    widens the MAD and is not rejected; a reflection or a speck of dust is."""
+    med = float(np.median(e))
+    sigma = max(1.4826 * float(np.median(np.abs(e - med))), floor_m)
+    return np.abs(e - med) <= 6.0 * sigma
 
 
 def point_errors(cell_mount: str, ds: Dataset, X: Pose, reference) -> list[np.ndarray]:
@@ -105,11 +119,16 @@ def judge_verify(cell: CellConfig, ds_path: Path, X: Pose, reference, ui: Ui,
     allp = np.concatenate(errors) if errors else np.zeros(0)
     if allp.size == 0:
         raise ConfigError(str(ds_path), None, "no pose of the verify plan saw the reference")
-    rms = float(np.sqrt(np.mean(allp ** 2)))
-    max_abs = float(np.max(np.abs(allp)))
     tol = cell.tolerances
-    passed = rms * 1000 <= tol.verify_rms_mm and max_abs * 1000 <= tol.verify_max_mm
+    keep = inliers(allp, tol.verify_rms_mm / 1000.0)
+    share_out = 1.0 - keep.mean()
+    rms = float(np.sqrt(np.mean(allp[keep] ** 2)))
+    max_abs = float(np.max(np.abs(allp[keep])))
+    passed = (rms * 1000 <= tol.verify_rms_mm and max_abs * 1000 <= tol.verify_max_mm
+              and share_out <= MAX_OUTLIER_SHARE)
     rows = [("points", f"{allp.size} from {sum(1 for e in errors if e.size)} poses"),
+            ("outliers (spikes) left out", f"{int((~keep).sum())} ({share_out:.1%}, at most "
+                                           f"{MAX_OUTLIER_SHARE:.0%} allowed)"),
             ("rms point-to-surface error", f"{mm(rms, 4)} (tolerance {tol.verify_rms_mm:g} mm)"),
             ("largest error", f"{mm(max_abs, 4)} (tolerance {tol.verify_max_mm:g} mm)"),
             ("verdict", "PASS" if passed else "FAIL")]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,6 +20,8 @@ from cellcal.procedures.verify import verify
 from cellcal.drivers.sim.sensor import SimSensor
 
 from proc_helpers import make_cell
+
+REPO = Path(__file__).resolve().parents[2]
 
 
 def _truth(cell_path) -> Pose:
@@ -216,3 +219,45 @@ def test_resume_refuses_a_dataset_of_another_cell(tmp_path):
         calibrate(CalibrateOptions(str(other), yes=True,
                                    resume=str(tmp_path / "r" / "calibration.jsonl")),
                   Ui(yes=True))
+
+
+def _example_cell(tmp_path, name: str, **tolerances):
+    data = yaml.safe_load((REPO / "config" / "cells" / f"{name}.yaml").read_text())
+    data.setdefault("tolerances", {}).update(tolerances)
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def test_cell_mount_calibrate_and_verify_with_spikes(tmp_path):
+    # the sensor stands in the cell, a plane rides on the flange; the simulation has spikes
+    cell = _example_cell(tmp_path, "cell-stripe-plane", position_std_mm=0.5, rms_mm=0.2)
+    out = calibrate(CalibrateOptions(str(cell), yes=True, out_dir=str(tmp_path / "c")),
+                    Ui(yes=True))
+    assert out.exit_code == 0 and out.written_back
+    err_mm = np.linalg.norm(out.result.sensor_pose.t - _truth(cell).t) * 1000
+    assert err_mm < 3 * np.linalg.norm(out.spec["std"]["position"]) * 1000
+    v = verify(str(cell), Ui(), out_dir=str(tmp_path / "v"))
+    assert v.passed and v.rms < 5e-5
+
+
+def test_point_sensor_beam_rotation_is_expected_not_a_failure(tmp_path):
+    cell = _example_cell(tmp_path, "point-sphere", position_std_mm=0.5)
+    out = calibrate(CalibrateOptions(str(cell), yes=True, out_dir=str(tmp_path / "c")),
+                    Ui(yes=True))
+    assert out.spec["unobservable"]                        # the solver names the beam roll
+    assert out.exit_code == 0 and out.ok and not out.problems
+    assert verify(str(cell), Ui(), out_dir=str(tmp_path / "v")).passed
+
+
+def test_jogged_home_is_read_from_the_robot(tmp_path):
+    cell = make_cell(tmp_path)
+    dev = _sim(cell)
+    dev.robot.connect()
+    q_jog = np.array([0.05, -1.6, 1.55, -1.52, -1.57, 0.1])
+    dev.robot.move_j(q_jog, 1.0, 1.0)                    # the person jogs here
+    out = calibrate(CalibrateOptions(str(cell), jog=True, out_dir=str(tmp_path / "r")),
+                    Ui(answers=["", "y", "n"]), devices=dev)
+    plan = json.loads((tmp_path / "r" / "calibration.jsonl.plan.json").read_text())
+    assert np.allclose(plan["home"]["q"], q_jog)
+    assert out.ok and not out.written_back               # the last answer declined write-back
