@@ -208,7 +208,10 @@ def per_pose_information(problem: Problem, state: State, mount: str, T_bf: np.nd
     batch = Batch(T_a[:, :3, :3].copy(), T_a[:, :3, 3].copy(), p_s, mask,
                   np.arange(K), mount)
     _, J, G = evaluate(problem, batch, state)
-    J = J[..., problem.free]
+    if J.shape[-1] != problem.n_params:          # a Jacobian over all parameters
+        J = J[..., problem.free]
+    J = np.where(mask[..., None], J, 0.0)
+    G = np.where(mask[..., None], G, 0.0)
     dinv = np.where(mask, 1.0 / max(noise.sensor_m, 1e-9) ** 2, 0.0)
     Gs = G * noise.robot_sqrt_cov
     Jd = J * dinv[..., None]

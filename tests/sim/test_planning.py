@@ -7,7 +7,6 @@ from cellcal import planning
 from cellcal.config import load_cell
 from cellcal.errors import PlanError
 from cellcal.geometry import Pose
-from cellcal.gls import normal_equations
 from cellcal.kinematics import UrArm
 from cellcal.model import Batch, State, evaluate
 from cellcal.observability import analyse
@@ -83,7 +82,8 @@ def test_predictions_and_unobservable_directions(plans):
     assert len(d["poses"][0]["flange"]) == 6 and len(d["poses"][0]["q"]) == 6
 
 
-def test_per_pose_information_adds_up_to_the_solver_normal_equations(cells_dir):
+def test_per_pose_information_is_the_dense_gls_information(cells_dir):
+    """Woodbury per pose == J^T Sigma^-1 J with Sigma = s^2 I + G C G^T built densely."""
     cell = _cell(cells_dir, "cell-stripe-plane")
     pool = planning.build_pool(cell, n_candidates=60)
     X = Pose.from_ur(cell.tool.initial)
@@ -91,15 +91,22 @@ def test_per_pose_information_adds_up_to_the_solver_normal_equations(cells_dir):
     rays = sensor_rays("stripe", cell.sensor.points, cell.sensor.fov_deg)
     from cellcal.dataset import Sample
     samples = []
-    for T in pool.T_base_flange[:10]:
+    for T in pool.T_base_flange[:5]:
         F = Pose.from_matrix(T)
         pts = ideal_points(rays, ref.transformed(X.inverse() @ F), (0.155, 0.395))
         samples.append(Sample(F, pts))
     batch = Batch.from_samples(cell.mount, samples)
     _, J, G = evaluate(pool.problem, batch, State(X, ref))
-    H = normal_equations(np.zeros(batch.mask.shape), J[..., pool.problem.free], G, batch.mask,
-                         np.ones(batch.mask.shape), planning.noise_model(cell)).H
-    assert np.allclose(pool.information[:10].sum(axis=0), H, rtol=1e-8, atol=1e-6 * abs(H).max())
+    noise = planning.noise_model(cell)
+    C = np.diag(noise.robot_sqrt_cov ** 2)
+    for k in range(5):
+        m = batch.mask[k]
+        Jk, Gk = J[k][m], G[k][m]
+        Sigma = noise.sensor_m ** 2 * np.eye(m.sum()) + Gk @ C @ Gk.T
+        H = Jk.T @ np.linalg.solve(Sigma, Jk)
+        assert np.allclose(pool.information[k], H, rtol=1e-7, atol=1e-7 * abs(H).max())
+    total = analyse(pool.information.sum(axis=0), pool.problem)
+    assert all(s is not None for s in total.std_position + total.std_orientation)
 
 
 def test_design_beats_random_subsets_of_the_same_pool(cells_dir):
