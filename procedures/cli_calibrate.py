@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from cellcal.procedures.calibrate import CalibrateOptions, calibrate
+from cellcal.procedures.engine import sigterm_as_interrupt
 from cellcal.procedures.ui import Ui
 
 
@@ -30,4 +31,5 @@ def _run(args) -> int:
     opts = CalibrateOptions(config=args.config, yes=args.yes, dry_run=args.dry_run,
                             resume=args.resume, out_dir=args.out, jog=args.jog,
                             method=args.method)
-    return calibrate(opts, Ui(yes=args.yes)).exit_code
+    with sigterm_as_interrupt():
+        return calibrate(opts, Ui(yes=args.yes)).exit_code

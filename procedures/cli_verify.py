@@ -10,6 +10,7 @@ import json
 import sys
 
 from cellcal.errors import CellcalError
+from cellcal.procedures.engine import sigterm_as_interrupt
 from cellcal.procedures.ui import Ui
 from cellcal.procedures.verify import verify
 
@@ -30,7 +31,8 @@ def register(subparsers) -> None:
 def _run(args) -> int:
     ui = Ui(json=args.json)
     try:
-        outcome = verify(args.config, ui, dry_run=args.dry_run, out_dir=args.out)
+        with sigterm_as_interrupt():
+            outcome = verify(args.config, ui, dry_run=args.dry_run, out_dir=args.out)
     except CellcalError as e:
         print(f"cellcal verify: could not run: {e}", file=sys.stderr)
         return 2

@@ -195,3 +195,26 @@ class Engine:
 def _q6(q) -> Optional[list[float]]:
     q = np.asarray(q, dtype=float).reshape(-1) if q is not None else np.zeros(0)
     return [float(x) for x in q] if q.size == 6 and np.all(np.isfinite(q)) else None
+
+
+class sigterm_as_interrupt:
+    """Within this block SIGTERM raises ``KeyboardInterrupt`` (main thread only), so a run that
+    is terminated stops the robot in the engine's ``finally`` just as Ctrl-C does."""
+
+    def __enter__(self):
+        import signal  # noqa: PLC0415
+        import threading  # noqa: PLC0415
+
+        self._old = None
+        if threading.current_thread() is threading.main_thread():
+            def handler(signum, frame):
+                raise KeyboardInterrupt("terminated")
+            self._old = signal.signal(signal.SIGTERM, handler)
+        return self
+
+    def __exit__(self, *exc):
+        import signal  # noqa: PLC0415
+
+        if self._old is not None:
+            signal.signal(signal.SIGTERM, self._old)
+        return False

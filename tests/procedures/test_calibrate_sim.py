@@ -261,3 +261,22 @@ def test_jogged_home_is_read_from_the_robot(tmp_path):
     plan = json.loads((tmp_path / "r" / "calibration.jsonl.plan.json").read_text())
     assert np.allclose(plan["home"]["q"], q_jog)
     assert out.ok and not out.written_back               # the last answer declined write-back
+
+
+def test_verify_dry_run_of_a_hardware_cell(tmp_path, capsys):
+    cell = make_cell(tmp_path, {"robot": {"driver": "ur", "host": "127.0.0.99"},
+                                "sensor": {"driver": "modbus", "profile": "modbus-tcp-stripe",
+                                           "port": "127.0.0.99:9"},
+                                "tool": {"calibrated": {"pose": [0.0125, -0.0185, 0.0815,
+                                                                 0.012, -0.008, 0.115],
+                                                        "time": "2026-01-01T00:00:00Z",
+                                                        "reference": {
+                                                            "kind": "plane",
+                                                            "normal": [0.001, -0.002, 1.0],
+                                                            "offset": 0.2013}}}})
+    capsys.readouterr()
+    rc = main(["verify", "--config", str(cell), "--dry-run", "--json",
+               "--out", str(tmp_path / "v")])
+    obj = json.loads(capsys.readouterr().out.strip())
+    assert rc == 0 and obj["pass"] is True
+    assert (tmp_path / "v" / "verify-report.html").exists()
