@@ -27,48 +27,50 @@ class NormalEquations:
     cost: float          # r^T Sigma^-1 r (weighted)
 
 
-def _dinv(mask: np.ndarray, weights: np.ndarray, noise: NoiseModel) -> np.ndarray:
+def dinv(mask: np.ndarray, weights: np.ndarray, noise: NoiseModel) -> np.ndarray:
+    """Per-point ``w_j / sensor^2`` (0 where padded or rejected)."""
     s2 = max(noise.sensor_m, 1e-9) ** 2
     return np.where(mask, weights, 0.0) / s2
 
 
-def normal_equations(r, J, G, mask, weights, noise: NoiseModel) -> NormalEquations:
-    """Batched GLS normal equations. ``r (n,m)``, ``J (n,m,P)``, ``G (n,m,6)``, ``weights (n,m)``."""
-    dinv = _dinv(mask, weights, noise)
-    Gs = G * noise.robot_sqrt_cov                                   # (n,m,6)
-    Jd = J * dinv[..., None]
-    Gd = Gs * dinv[..., None]
-    A = np.einsum("nmp,nmq->pq", Jd, J)
-    b = np.einsum("nmp,nm->p", Jd, r)
-    c = float(np.einsum("nm,nm->", r * dinv, r))
-    K = np.eye(6) + np.einsum("nmk,nml->nkl", Gd, Gs)               # (n,6,6)
-    B = np.einsum("nmp,nmk->npk", Jd, Gs)                           # J^T D^-1 Gs  (n,P,6)
-    e = np.einsum("nmk,nm->nk", Gd, r)                              # Gs^T D^-1 r  (n,6)
-    rhs = np.concatenate([np.swapaxes(B, 1, 2), e[..., None]], axis=-1)
-    sol = np.linalg.solve(K, rhs)                                   # K^-1 [B^T | e]
+def _woodbury(Z: np.ndarray, P: int, noise: NoiseModel):
+    """Split the grams ``Z (n, 1+P+6, 1+P+6)`` of ``[r | J | G]`` into the pieces of
+    ``Sigma^-1 = D^-1 - D^-1 Gs K^-1 Gs^T D^-1``: returns (K, B = J^T D^-1 Gs, e = Gs^T D^-1 r)."""
+    sc = noise.robot_sqrt_cov
+    g = slice(1 + P, 7 + P)
+    K = Z[:, g, g] * np.outer(sc, sc)
+    K[:, np.arange(6), np.arange(6)] += 1.0
+    B = Z[:, 1:1 + P, g] * sc
+    e = Z[:, g, 0] * sc
+    return K, B, e
+
+
+def normal_equations(Z: np.ndarray, P: int, noise: NoiseModel) -> NormalEquations:
+    """GLS normal equations from the per-pose grams (weights already in ``Z``)."""
+    K, B, e = _woodbury(Z, P, noise)
+    sol = np.linalg.solve(K, np.concatenate([B.transpose(0, 2, 1), e[..., None]], axis=-1))
     KB, Ke = sol[..., :-1], sol[..., -1]
-    H = A - np.einsum("npk,nkq->pq", B, KB)
-    g = b - np.einsum("npk,nk->p", B, Ke)
-    cost = c - float(np.einsum("nk,nk->", e, Ke))
+    H = Z[:, 1:1 + P, 1:1 + P].sum(axis=0) - np.einsum("npk,nkq->pq", B, KB)
+    g = Z[:, 1:1 + P, 0].sum(axis=0) - np.einsum("npk,nk->p", B, Ke)
+    cost = float(Z[:, 0, 0].sum()) - float(np.einsum("nk,nk->", e, Ke))
     return NormalEquations(H, g, cost)
 
 
-def weighted_cost(r, G, mask, weights, noise: NoiseModel) -> float:
-    """``r^T Sigma^-1 r`` alone (no Jacobian), for step acceptance."""
-    dinv = _dinv(mask, weights, noise)
-    Gs = G * noise.robot_sqrt_cov
-    Gd = Gs * dinv[..., None]
-    K = np.eye(6) + np.einsum("nmk,nml->nkl", Gd, Gs)
-    e = np.einsum("nmk,nm->nk", Gd, r)
-    Ke = np.linalg.solve(K, e[..., None])[..., 0]
-    return float(np.einsum("nm,nm->", r * dinv, r)) - float(np.einsum("nk,nk->", e, Ke))
+def weighted_cost(Z: np.ndarray, noise: NoiseModel) -> float:
+    """``r^T Sigma^-1 r`` from the grams of ``[r | G]`` (no Jacobian columns)."""
+    return normal_equations(Z, 0, noise).cost
 
 
-def standardized(r, G, mask, noise: NoiseModel) -> np.ndarray:
-    """Each point's residual over its own one-sigma ``sqrt(Sigma_jj)`` (n, m); 0 where padded."""
-    Gs = G * noise.robot_sqrt_cov
-    var = noise.sensor_m ** 2 + np.einsum("nmk,nmk->nm", Gs, Gs)
-    return np.where(mask, r / np.sqrt(np.maximum(var, 1e-30)), 0.0)
+def per_pose_information(Z: np.ndarray, P: int, noise: NoiseModel) -> np.ndarray:
+    """(n, P, P): each pose's information ``J_i^T Sigma_i^-1 J_i``; they add up over poses,
+    which is what experiment design needs."""
+    K, B, _ = _woodbury(Z, P, noise)
+    return Z[:, 1:1 + P, 1:1 + P] - B @ np.linalg.solve(K, B.transpose(0, 2, 1))
+
+
+def standardized(r: np.ndarray, variance: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Each point's residual over its own one-sigma (n, m); 0 where padded."""
+    return np.where(mask, r / np.sqrt(np.maximum(variance, 1e-30)), 0.0)
 
 
 def robust_weights(z: np.ndarray, mask: np.ndarray, loss: str) -> np.ndarray:
@@ -85,30 +87,24 @@ def robust_weights(z: np.ndarray, mask: np.ndarray, loss: str) -> np.ndarray:
     return np.where(mask, w, 0.0)
 
 
-def estimate_noise(r, G, mask, weights, prior: NoiseModel, n_params: int) -> NoiseModel:
-    """Variance components from the residuals: the sensor part from what the robot's rank-6
-    subspace of each pose cannot explain, the robot part from the rest. Where the data cannot
-    separate them (one point per pose), the prior's ratio is kept and only the scale is fitted."""
-    use = mask & (weights > 0.5)
-    Gs = G * prior.robot_sqrt_cov
-    perp_ss, perp_dof, par_ss, par_dof = 0.0, 0.0, 0.0, 0.0
-    tr_robot = 0.0
-    for i in range(r.shape[0]):
-        rows = use[i]
-        m = int(rows.sum())
-        if m == 0:
-            continue
-        Gi = Gs[i, rows]
-        ri = r[i, rows]
-        U, s, _ = np.linalg.svd(Gi, full_matrices=False)
-        k = int((s > s.max() * 1e-6).sum()) if s.size and s.max() > 0 else 0
-        Uk = U[:, :k]
-        proj = Uk.T @ ri
-        perp_ss += float(ri @ ri - proj @ proj)
-        perp_dof += m - k
-        par_ss += float(proj @ proj)
-        par_dof += k
-        tr_robot += float(np.sum(s[:k] ** 2))
+def estimate_noise(Z1: np.ndarray, counts: np.ndarray, P: int, prior: NoiseModel,
+                   n_params: int) -> NoiseModel:
+    """Variance components from the inliers' unweighted grams ``Z1`` (``dinv = 1``) of
+    ``[r | J | G]``: the sensor part from what the robot's rank-6 subspace of each pose cannot
+    explain, the robot part from the rest. Where the data cannot separate them (one point per
+    pose), the prior's ratio is kept and only the scale is fitted. ``counts``: inliers per pose."""
+    sc = prior.robot_sqrt_cov
+    g = slice(1 + P, 7 + P)
+    GG = Z1[:, g, g] * np.outer(sc, sc)                       # Gs^T Gs
+    Gr = Z1[:, g, 0] * sc                                     # Gs^T r
+    rr = Z1[:, 0, 0]
+    lam = np.linalg.eigvalsh(GG)
+    k = (lam > lam.max(axis=1, keepdims=True) * 1e-6).sum(axis=1)
+    k = np.minimum(k, counts)
+    proj = np.einsum("nk,nk->n", Gr, np.einsum("nkl,nl->nk", np.linalg.pinv(GG, rcond=1e-6), Gr))
+    perp_ss, par_ss = float((rr - proj).sum()), float(proj.sum())
+    perp_dof, par_dof = float((counts - k).sum()), float(k.sum())
+    tr_robot = float(np.trace(GG, axis1=1, axis2=2).sum())
     total_dof = max(perp_dof + par_dof - n_params, 1.0)
     if perp_dof > n_params + 10:
         frac = max(perp_dof - n_params * perp_dof / (perp_dof + par_dof), 1.0)

@@ -147,66 +147,79 @@ class Batch:
                      self.mount)
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``cross(a, b)`` over the last axis, broadcasting, without numpy's generic overhead."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
 def points_in_reference_frame(batch: Batch, X: Pose) -> np.ndarray:
-    """``p_ref = A_i @ X @ p_sensor`` for every point, (n, m, 3)."""
+    """``p_ref = A_i @ X @ p_sensor`` for every point, (n, m, 3); padded entries are junk."""
     q = batch.p_s @ X.R.T + X.t                      # in the parent frame of X
-    return np.einsum("nij,nmj->nmi", batch.A_R, q) + batch.A_t[:, None, :]
+    return np.matmul(q, batch.A_R.transpose(0, 2, 1)) + batch.A_t[:, None, :]
 
 
 def residuals(batch: Batch, state: State) -> np.ndarray:
     """Signed point-to-surface distances (n, m), m; padded entries are 0."""
     p = points_in_reference_frame(batch, state.X)
-    r = state.reference.distance(p.reshape(-1, 3)).reshape(p.shape[:2])
-    return np.where(batch.mask, r, 0.0)
+    ref = state.reference
+    if isinstance(ref, Plane):
+        r = p @ ref.normal - ref.offset
+    else:
+        r = np.sqrt(np.einsum("nmi,nmi->nm", p - ref.center, p - ref.center)) - ref.radius
+    return r * batch.mask
 
 
-def _skew_batch(v: np.ndarray) -> np.ndarray:
-    S = np.zeros(v.shape[:-1] + (3, 3))
-    S[..., 0, 1], S[..., 0, 2] = -v[..., 2], v[..., 1]
-    S[..., 1, 0], S[..., 1, 2] = v[..., 2], -v[..., 0]
-    S[..., 2, 0], S[..., 2, 1] = -v[..., 1], v[..., 0]
-    return S
-
-
-def evaluate(problem: Problem, batch: Batch, state: State, with_noise_jacobian: bool = True):
-    """Residuals ``r (n,m)``, Jacobian ``J (n,m,P_all)`` over ``all_names`` and, optionally,
-    ``G (n,m,6)``: the residuals' derivative by the robot's flange error ``delta``."""
+def evaluate(problem: Problem, batch: Batch, state: State, with_noise_jacobian: bool = True,
+             with_jacobian: bool = True):
+    """Residuals ``r (n,m)`` (0 where padded), Jacobian ``J (n,m,P)`` over the freed
+    parameters and, optionally, ``G (n,m,6)``: the residuals' derivative by the robot's flange
+    error ``delta``. ``J`` and ``G`` are junk at padded entries: weight them by the mask."""
     X, ref = state.X, state.reference
     q = batch.p_s @ X.R.T + X.t                                       # (n,m,3) parent of X
-    p = np.einsum("nij,nmj->nmi", batch.A_R, q) + batch.A_t[:, None, :]
-    if isinstance(ref, Plane):
-        grad = np.broadcast_to(ref.normal, p.shape)                   # d r / d p_ref
-        r = p @ ref.normal - ref.offset
-        b1, b2 = tangent_basis(ref.normal)
-        J_ref = np.stack([p @ np.cross(b1, ref.normal), p @ np.cross(b2, ref.normal),
-                          -np.ones(p.shape[:2])], axis=-1)
+    p = np.matmul(q, batch.A_R.transpose(0, 2, 1)) + batch.A_t[:, None, :]
+    plane = isinstance(ref, Plane)
+    if plane:
+        r = (p @ ref.normal - ref.offset) * batch.mask
+        grad = ref.normal[None, None, :]                              # d r / d p_ref
+        g_parent = (ref.normal @ batch.A_R)[:, None, :]               # d r / d q, (n,1,3)
     else:
         diff = p - ref.center
-        dist = np.linalg.norm(diff, axis=-1)
+        dist = np.sqrt(np.einsum("nmi,nmi->nm", diff, diff))
+        r = (dist - ref.radius) * batch.mask
         grad = diff / np.maximum(dist, 1e-12)[..., None]
-        r = dist - ref.radius
-        cols = [-grad]
-        if problem.radius_free:
-            cols.append(-np.ones(p.shape[:2] + (1,)))
-        J_ref = np.concatenate(cols, axis=-1)
-    g_parent = np.einsum("nmi,nij->nmj", grad, batch.A_R)            # d r / d q
-    J_t = g_parent
-    # d q / d dw = -R [p_s]x  =>  d r / d dw = -(g_parent R) [p_s]x = (R^T g) x p_s ... as row
-    gR = g_parent @ X.R                                               # (n,m,3) in sensor axes
-    J_w = np.cross(batch.p_s, gR)
-    J = np.concatenate([J_t, J_w, J_ref], axis=-1)
-    mask = batch.mask
-    r = np.where(mask, r, 0.0)
-    J = np.where(mask[..., None], J, 0.0)
+        g_parent = np.matmul(grad, batch.A_R)
+    J = None
+    if with_jacobian:
+        n, m = r.shape
+        J_all = np.empty((n, m, len(problem.all_names)))
+        J_all[..., 0:3] = g_parent
+        # d q / d dw = -R [p_s]x  =>  d r / d dw = p_s x (R^T g)
+        J_all[..., 3:6] = _cross(batch.p_s, g_parent @ X.R)
+        if plane:
+            b1, b2 = tangent_basis(ref.normal)
+            J_all[..., 6] = p @ np.cross(b1, ref.normal)
+            J_all[..., 7] = p @ np.cross(b2, ref.normal)
+            J_all[..., 8] = -1.0
+        else:
+            J_all[..., 6:9] = -grad
+            if problem.radius_free:
+                J_all[..., 9] = -1.0
+        free = problem.free
+        J = J_all if len(free) == J_all.shape[-1] else J_all[..., free]
     if not with_noise_jacobian:
         return r, J, None
+    n, m = r.shape
+    G = np.empty((n, m, 6))
     if batch.mount == "flange":
         # p = T_bf exp(delta) q: d p = R_bf (v + w x q)  => dr/dv = g R_bf, dr/dw = q x (g R_bf)
-        G = np.concatenate([g_parent, np.cross(q, g_parent)], axis=-1)
+        G[..., :3] = g_parent
+        G[..., 3:] = _cross(q, g_parent)
     else:
         # p = exp(-delta) T_fb X p_s: d p = -(v + w x p)  => dr/dv = -g, dr/dw = -(p x g)
-        G = np.concatenate([-grad, -np.cross(p, grad)], axis=-1)
-    G = np.where(mask[..., None], G, 0.0)
+        G[..., :3] = -grad
+        G[..., 3:] = -_cross(p, grad)
     return r, J, G
 
 
@@ -214,4 +227,4 @@ def ideal_points_jacobian(problem: Problem, state: State, flange: Pose, points_s
     """Jacobian (m, P_free) and noise Jacobian (m, 6) of one pose's residuals at ``state``."""
     batch = Batch.from_samples(problem.mount, [Sample(flange, np.asarray(points_sensor))])
     _, J, G = evaluate(problem, batch, state)
-    return J[0][:, problem.free], G[0]
+    return J[0], G[0]

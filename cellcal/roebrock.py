@@ -17,7 +17,8 @@ from scipy.spatial.transform import Rotation
 from cellcal import gls
 from cellcal.errors import SolveError
 from cellcal.geometry import Pose
-from cellcal.model import Batch, Problem, State, evaluate, residuals
+from cellcal.linearization import linearize
+from cellcal.model import Batch, Problem, State, residuals
 from cellcal.noise import NoiseModel
 from cellcal.observability import analyse
 from cellcal.references import Plane, Sphere
@@ -108,9 +109,10 @@ def solve_roebrock(dataset, problem: Problem, batch: Batch):
             break
     final = _unpack(f, state)
     r = residuals(batch, final)[batch.mask]
-    rr, J, G = evaluate(problem, batch, final)
-    ne = gls.normal_equations(rr, J[..., problem.free], G, batch.mask,
-                              batch.mask.astype(float), NoiseModel())
+    noise = NoiseModel()
+    lin = linearize(problem, batch, final)
+    ne = gls.normal_equations(lin.grams(gls.dinv(batch.mask, batch.mask.astype(float), noise)),
+                              problem.n_params, noise)
     obs = analyse(ne.H, problem)
     per_pose = [np.array([]) for _ in dataset.samples]
     res_all = residuals(batch, final)

@@ -18,8 +18,8 @@ from cellcal import gls
 from cellcal.dataset import Dataset
 from cellcal.errors import SolveError
 from cellcal.geometry import Pose
-from cellcal.model import (Batch, Problem, State, evaluate, points_in_reference_frame,
-                           residuals, retract)
+from cellcal.linearization import linearize
+from cellcal.model import Batch, Problem, State, points_in_reference_frame, residuals, retract
 from cellcal.noise import NoiseModel
 from cellcal.observability import STD_LIMIT_M, Observability, analyse
 from cellcal.result import SolveResult
@@ -41,6 +41,17 @@ class LocalFit:
     history: list[float]
 
 
+def _weights(lin, batch: Batch, noise: NoiseModel, loss: str) -> np.ndarray:
+    z = gls.standardized(lin.r, lin.variance(noise), batch.mask)
+    return gls.robust_weights(z, batch.mask, loss)
+
+
+def _reestimate(problem, batch, lin, noise: NoiseModel) -> NoiseModel:
+    inliers = _weights(lin, batch, noise, "tukey") > 0
+    Z1 = lin.grams(inliers.astype(float))
+    return gls.estimate_noise(Z1, inliers.sum(axis=1), lin.P, noise, problem.n_params)
+
+
 def _lm(problem: Problem, batch: Batch, state: State, noise: NoiseModel, estimate: bool,
         max_iter: int = 60, step_tol: float = 1e-2, switch_tol: float = 0.1):
     """Levenberg-Marquardt with IRLS weights re-computed every iteration: Huber weights until
@@ -48,6 +59,7 @@ def _lm(problem: Problem, batch: Batch, state: State, noise: NoiseModel, estimat
     converged when the step falls below ``step_tol`` one-sigma. Noise is re-estimated at the
     switch when ``estimate``. Returns (state, noise, history, iterations, converged)."""
     free = problem.free
+    P = problem.n_params
     lam = 1e-4
     loss = "huber"
     history: list[float] = []
@@ -55,9 +67,9 @@ def _lm(problem: Problem, batch: Batch, state: State, noise: NoiseModel, estimat
     it = 0
     while it < max_iter:
         it += 1
-        r, J, G = evaluate(problem, batch, state)
-        weights = gls.robust_weights(gls.standardized(r, G, batch.mask, noise), batch.mask, loss)
-        ne = gls.normal_equations(r, J[..., free], G, batch.mask, weights, noise)
+        lin = linearize(problem, batch, state)
+        d = gls.dinv(batch.mask, _weights(lin, batch, noise, loss), noise)
+        ne = gls.normal_equations(lin.grams(d), P, noise)
         history.append(ne.cost)
         obs = analyse(ne.H, problem)
         accepted = False
@@ -66,8 +78,8 @@ def _lm(problem: Problem, batch: Batch, state: State, noise: NoiseModel, estimat
             dx_all = np.zeros(len(problem.all_names))
             dx_all[free] = dx
             trial = retract(problem, state, dx_all)
-            r_t, _, G_t = evaluate(problem, batch, trial, with_noise_jacobian=True)
-            c_t = gls.weighted_cost(r_t, G_t, batch.mask, weights, noise)
+            c_t = gls.weighted_cost(linearize(problem, batch, trial, jacobian=False).grams(d),
+                                    noise)
             if c_t <= ne.cost:
                 state, accepted = trial, True
                 lam = max(lam / 10.0, 1e-12)
@@ -78,10 +90,7 @@ def _lm(problem: Problem, batch: Batch, state: State, noise: NoiseModel, estimat
         if loss == "huber" and ratio < switch_tol:
             loss = "tukey"
             if estimate:
-                r, _, G = evaluate(problem, batch, state)
-                w_t = gls.robust_weights(gls.standardized(r, G, batch.mask, noise), batch.mask,
-                                         "tukey")
-                noise = gls.estimate_noise(r, G, batch.mask, w_t, noise, problem.n_params)
+                noise = _reestimate(problem, batch, linearize(problem, batch, state), noise)
             continue
         if loss == "tukey" and ratio < step_tol:
             converged = True
@@ -93,13 +102,13 @@ def _fit(problem, batch, state, noise, estimate, max_iter=60) -> LocalFit:
     """A local solve from ``state``, then the final noise estimate and covariance."""
     state, noise, history, iterations, conv = _lm(problem, batch, state, noise, estimate,
                                                   max_iter)
-    r, J, G = evaluate(problem, batch, state)
-    w = gls.robust_weights(gls.standardized(r, G, batch.mask, noise), batch.mask, "tukey")
+    lin = linearize(problem, batch, state)
     if estimate:
-        noise = gls.estimate_noise(r, G, batch.mask, w, noise, problem.n_params)
-        w = gls.robust_weights(gls.standardized(r, G, batch.mask, noise), batch.mask, "tukey")
-    hard = np.where(w > 0, 1.0, 0.0) * batch.mask          # inliers count fully for the cov
-    ne = gls.normal_equations(r, J[..., problem.free], G, batch.mask, hard, noise)
+        noise = _reestimate(problem, batch, lin, noise)
+    w = _weights(lin, batch, noise, "tukey")
+    hard = (w > 0).astype(float)                         # inliers count fully for the cov
+    ne = gls.normal_equations(lin.grams(gls.dinv(batch.mask, hard, noise)), problem.n_params,
+                              noise)
     obs = analyse(ne.H, problem, characteristic_lengths(problem, batch, state), STD_LIMIT_M)
     return LocalFit(state, w, noise, obs, ne.cost, iterations, conv, history)
 
@@ -108,6 +117,8 @@ def characteristic_lengths(problem: Problem, batch: Batch, state: State) -> np.n
     """Metres per unit of each freed parameter: the points' typical distance from the sensor
     for its rotations, from the reference frame's origin for a plane's tilt; 1 for lengths."""
     L = np.ones(len(problem.all_names))
+    rows = np.unique(np.linspace(0, len(batch.A_R) - 1, 200).round().astype(int))
+    batch = batch.subset(rows, 50)
     pts = batch.p_s[batch.mask]
     L[3:6] = max(float(np.median(np.linalg.norm(pts, axis=1))), 1e-3)
     if problem.reference_kind == "plane":

@@ -59,3 +59,20 @@ def test_held_parameters_are_left_out():
     assert list(p.free) == [0, 1, 2]
     p = Problem("flange", "point", "sphere", radius_free=True)
     assert p.n_params == 10
+
+
+@pytest.mark.parametrize("mount", ["flange", "cell"])
+def test_affine_linearization_equals_dense_for_planes(mount):
+    from cellcal.linearization import AffineLinearization, DenseLinearization
+    from cellcal.noise import NoiseModel
+    problem, batch, state, _ = make(mount, Plane([0.1, -0.2, 1.0], 0.05))
+    batch.mask[1, 2] = False                      # a padded point must count for nothing
+    dense = DenseLinearization(problem, batch, state)
+    affine = AffineLinearization(problem, batch, state)
+    noise = NoiseModel(1e-5, 3e-5, 2e-5)
+    dinv = rng.uniform(0.5, 2.0, batch.mask.shape) * batch.mask
+    assert np.allclose(affine.r, dense.r, atol=1e-12)
+    Zd, Za = dense.grams(dinv), affine.grams(dinv)
+    assert np.allclose(Za, Zd, rtol=1e-9, atol=1e-12)
+    vd, va = dense.variance(noise), affine.variance(noise)
+    assert np.allclose(va[batch.mask], vd[batch.mask], rtol=1e-9)

@@ -1,0 +1,99 @@
+"""The model linearised at one state: residuals per point, Gram matrices per pose.
+
+Columns, per point: ``C = [r | J (P freed params) | G (6 flange-error components)]``. What
+the GLS needs of them are each pose's weighted Gram matrix ``Z_i = sum_j dinv_j C_j^T C_j``
+(``(Q, Q)``, ``Q = 1 + P + 6``) and each point's variance ``sensor^2 + |G_j C^(1/2)|^2``.
+
+* ``DenseLinearization`` holds ``C`` for every point (any reference).
+* ``AffineLinearization`` is exact for a plane: there every column is affine in the sensor-frame
+  point, ``C_j = [1, p_sensor_j] @ W_i``, so ``W_i (4, Q)`` comes from evaluating the model at four
+  virtual points ``0, e_x, e_y, e_z`` and ``Z_i = W_i^T M_i W_i`` from the moments
+  ``M_i = sum_j dinv_j phi_j phi_j^T``: a million residuals cost a few passes over the points.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cellcal.model import Batch, Problem, State, evaluate
+from cellcal.noise import NoiseModel
+
+AFFINE_MIN_POINTS = 20000      # below this the dense form is as fast and simpler
+
+
+class DenseLinearization:
+    def __init__(self, problem: Problem, batch: Batch, state: State, jacobian: bool = True):
+        r, J, G = evaluate(problem, batch, state, with_jacobian=jacobian)
+        self.batch, self.P = batch, (J.shape[-1] if jacobian else 0)
+        self.r = r
+        self.C = np.concatenate([r[..., None], J, G], axis=-1) if jacobian else \
+            np.concatenate([r[..., None], G], axis=-1)
+
+    def variance(self, noise: NoiseModel) -> np.ndarray:
+        Gs = self.C[..., 1 + self.P:] * noise.robot_sqrt_cov
+        return noise.sensor_m ** 2 + np.einsum("nmk,nmk->nm", Gs, Gs, optimize=True)
+
+    def grams(self, dinv: np.ndarray) -> np.ndarray:
+        Cd = self.C * dinv[..., None]
+        return np.matmul(Cd.transpose(0, 2, 1), self.C)
+
+
+class AffineLinearization:
+    def __init__(self, problem: Problem, batch: Batch, state: State, jacobian: bool = True):
+        n = len(batch.A_R)
+        virtual = Batch(batch.A_R, batch.A_t, np.broadcast_to(
+            np.vstack([np.zeros(3), np.eye(3)]), (n, 4, 3)).copy(), np.ones((n, 4), bool),
+            batch.pose_index, batch.mount)
+        r, J, G = evaluate(problem, virtual, state, with_jacobian=jacobian)
+        C = np.concatenate([r[..., None], J, G], axis=-1) if jacobian else \
+            np.concatenate([r[..., None], G], axis=-1)
+        W = C.copy()
+        W[:, 1:] -= C[:, :1]                          # rows: constant, d/dx, d/dy, d/dz
+        self.batch, self.P, self.W = batch, (J.shape[-1] if jacobian else 0), W
+        self.r = np.einsum("knm,nk->nm", _monomials(batch)[:4], W[:, :, 0],
+                           optimize=True) * batch.mask
+
+    def variance(self, noise: NoiseModel) -> np.ndarray:
+        Ws = self.W[:, :, 1 + self.P:] * noise.robot_sqrt_cov          # (n,4,6)
+        Q = np.matmul(Ws, Ws.transpose(0, 2, 1))                       # (n,4,4)
+        quad = np.einsum("knm,nk->nm", _monomials(self.batch), _quadratic_coefficients(Q),
+                         optimize=True)
+        return noise.sensor_m ** 2 + quad
+
+    def grams(self, dinv: np.ndarray) -> np.ndarray:
+        s = np.einsum("knm,nm->nk", _monomials(self.batch), dinv, optimize=True)  # moments
+        M = s[:, _MOMENT_INDEX]                                        # (n,4,4)
+        return np.matmul(self.W.transpose(0, 2, 1), np.matmul(M, self.W))
+
+
+# monomials of phi = [1, x, y, z]: 1, x, y, z, xx, xy, xz, yy, yz, zz
+_PAIRS = [(0, 0), (0, 1), (0, 2), (0, 3), (1, 1), (1, 2), (1, 3), (2, 2), (2, 3), (3, 3)]
+_MOMENT_INDEX = np.zeros((4, 4), dtype=int)
+for _k, (_a, _b) in enumerate(_PAIRS):
+    _MOMENT_INDEX[_a, _b] = _MOMENT_INDEX[_b, _a] = _k
+
+
+def _monomials(batch: Batch) -> np.ndarray:
+    """(10, n, m) products of ``[1, x, y, z]`` of every point, computed once per batch."""
+    cached = getattr(batch, "_monomials", None)
+    if cached is None:
+        p = np.moveaxis(batch.p_s, -1, 0)                             # (3,n,m) view
+        cached = np.empty((10,) + p.shape[1:])
+        cached[0] = 1.0
+        cached[1:4] = p
+        for k, (a, b) in enumerate(_PAIRS[4:], start=4):
+            np.multiply(p[a - 1], p[b - 1], out=cached[k])
+        batch._monomials = cached
+    return cached
+
+
+def _quadratic_coefficients(Q: np.ndarray) -> np.ndarray:
+    """(n, 10): ``phi^T Q phi`` as a combination of the monomials."""
+    return np.stack([Q[:, a, b] * (1.0 if a == b else 2.0) for a, b in _PAIRS], axis=-1)
+
+
+def linearize(problem: Problem, batch: Batch, state: State, jacobian: bool = True):
+    """The fastest exact linearisation for this problem and batch size."""
+    if problem.reference_kind == "plane" and batch.n_points >= AFFINE_MIN_POINTS:
+        return AffineLinearization(problem, batch, state, jacobian)
+    return DenseLinearization(problem, batch, state, jacobian)

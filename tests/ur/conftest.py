@@ -1,0 +1,41 @@
+"""Fixtures: a UR emulator process per test module on its own 127.x.y.z address, and a
+connected ``UrRobot`` per test (closed afterwards)."""
+
+import pytest
+
+from cellcal.config import LimitsConfig, WorkspaceBox
+from cellcal.drivers.ur.emu_client import EmulatorControl, EmulatorProcess
+from cellcal.drivers.ur.robot import UrRobot
+
+SPEEDUP = 10.0
+LIMITS = LimitsConfig(speed_m_s=0.25, accel_m_s2=1.0, joint_speed_rad_s=1.0,
+                      joint_accel_rad_s2=2.0,
+                      workspace=WorkspaceBox(min=[-1.0, -1.0, 0.0], max=[1.0, 1.0, 1.0]))
+
+
+def start_emulator(host: str, **kw) -> EmulatorProcess:
+    kw.setdefault("speedup", SPEEDUP)
+    return EmulatorProcess(host, **kw).start()
+
+
+def make_robot(host: str, **kw) -> UrRobot:
+    kw.setdefault("limits", LIMITS)
+    kw.setdefault("move_margin_s", 0.5)
+    kw.setdefault("stale_s", 0.3)
+    robot = UrRobot(host, **kw)
+    robot.connect()
+    return robot
+
+
+@pytest.fixture
+def control(emulator) -> EmulatorControl:
+    c = EmulatorControl(emulator.host)
+    c.clear()
+    return c
+
+
+@pytest.fixture
+def robot(emulator, control):
+    r = make_robot(emulator.host)
+    yield r
+    r.close()

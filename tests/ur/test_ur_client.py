@@ -1,0 +1,156 @@
+"""The real ur_rtde client (through UrRobot and directly) against the emulator process."""
+
+import json
+import time
+
+import numpy as np
+import pytest
+import rtde_receive
+
+from cellcal.drivers.ur.emu_arm import trapezoid
+from cellcal.errors import ConnectionLost, DeviceError
+from cellcal.geometry import Pose
+from cellcal.procedures.cli import main as cli_main
+
+from conftest import SPEEDUP, start_emulator
+
+HOST = "127.0.41.1"
+
+
+@pytest.fixture(scope="module")
+def emulator():
+    emu = start_emulator(HOST)
+    yield emu
+    emu.stop()
+
+
+def _offset(T: Pose, dp, dw=(0.0, 0.0, 0.0)) -> Pose:
+    return Pose(T.R @ Pose.exp([0, 0, 0, *dw]).R, T.t + np.asarray(dp))
+
+
+def test_connect_reports_model_version_serial(robot):
+    assert robot.info.model == "UR5e"
+    assert robot.info.version == "5.11.1.108318"
+    assert robot.info.serial.isdigit()
+    assert robot.name == f"UR5e at {HOST}"
+
+
+def test_read_state_matches_the_emulator(robot, control):
+    state = robot.read_state()
+    truth = control.truth()
+    np.testing.assert_allclose(state.q, truth["q"], atol=1e-12)
+    np.testing.assert_allclose(state.T_base_flange.as_ur(), truth["flange_reported"], atol=1e-9)
+    assert state.safety == "normal" and state.speed == 0.0
+
+
+def test_move_l_takes_finite_time_and_settles_on_target(robot, control):
+    start = robot.read_state().T_base_flange
+    target = _offset(start, [0.03, -0.04, -0.05], [0.0, 0.05, 0.0])
+    t0 = control.truth()["sim_time"]
+    state = robot.move_l(target, 0.1, 0.5)
+    truth = control.truth()
+    d, r = state.T_base_flange.distance_to(target)
+    assert d < 1e-6 and r < 1e-6
+    assert not truth["moving"] and state.speed == 0.0
+    length = np.linalg.norm(target.t - start.t) + 0.1 * 0.05
+    assert truth["sim_time"] - t0 >= trapezoid(length, 0.1, 0.5)[1] * 0.99
+
+
+def test_speed_is_capped_by_the_cell_limits(robot, control):
+    start = robot.read_state().T_base_flange
+    target = _offset(start, [0.0, 0.1, 0.0])
+    t0 = control.truth()["sim_time"]
+    robot.move_l(target, 2.0, 20.0)          # limits: 0.25 m/s, 1.0 m/s^2
+    assert control.truth()["sim_time"] - t0 >= trapezoid(0.1, 0.25, 1.0)[1] * 0.99
+    robot.move_l(start, 0.25, 1.0)
+
+
+def test_set_tcp_reads_back_and_the_flange_does_not_change(robot, control):
+    before = robot.read_state().T_base_flange
+    T_flange_tcp = Pose.from_ur([0.01, -0.02, 0.15, 0.1, -0.2, 0.3])
+    try:
+        robot.set_tcp(T_flange_tcp)
+        np.testing.assert_allclose(control.truth()["tcp"], T_flange_tcp.as_ur(), atol=1e-12)
+        state = robot.read_state()
+        assert state.T_base_flange.distance_to(before)[0] < 1e-9
+        np.testing.assert_allclose(state.T_flange_tcp.as_ur(), T_flange_tcp.as_ur(), atol=1e-12)
+        # the controller's own TCP pose is the flange carried by the new TCP
+        raw = Pose.from_ur(robot._rcv.getActualTCPPose())
+        assert raw.distance_to(before @ T_flange_tcp)[0] < 1e-9
+        # a flange target is reached with the TCP active
+        target = _offset(before, [0.02, 0.0, -0.02])
+        robot.move_l(target, 0.1, 0.5)
+        assert Pose.from_ur(control.truth()["flange_reported"]).distance_to(target)[0] < 1e-6
+    finally:
+        robot.set_tcp(Pose.identity())
+
+
+def test_move_j_reaches_the_joints(robot, control):
+    q0 = robot.read_state().q
+    q1 = q0 + np.array([0.1, -0.05, 0.08, 0.0, 0.1, -0.2])
+    state = robot.move_j(q1, 0.8, 2.0)
+    np.testing.assert_allclose(state.q, q1, atol=1e-9)
+    robot.move_j(q0, 0.8, 2.0)
+    np.testing.assert_allclose(control.truth()["q"], q0, atol=1e-9)
+
+
+def test_stop_an_async_move_with_the_ur_rtde_client(robot, control):
+    ctl = robot._ctl                           # the real rtde_control.RTDEControlInterface
+    start = robot.read_state().T_base_flange
+    target = _offset(start, [0.0, 0.0, -0.15])
+    assert ctl.moveL(target.as_ur().tolist(), 0.05, 0.5, True)
+    time.sleep(0.15)                          # 1.5 s of simulated motion at 0.05 m/s
+    assert ctl.getAsyncOperationProgress() >= 0
+    ctl.stopL(2.0, False)                     # void in ur_rtde: returns None
+    truth = control.truth()
+    assert not truth["moving"] and ctl.getAsyncOperationProgress() < 0
+    z = truth["flange_reported"][2]
+    assert start.t[2] - 0.14 < z < start.t[2] - 0.01   # stopped part-way
+    robot.move_l(start, 0.25, 1.0)
+
+
+def test_a_target_outside_the_workspace_is_refused_without_moving(robot, control):
+    q0 = control.truth()["q"]
+    start = robot.read_state().T_base_flange
+    with pytest.raises(DeviceError, match="outside the workspace"):
+        robot.move_l(_offset(start, [0.0, 0.0, -1.0]), 0.1, 0.5)
+    assert control.truth()["q"] == q0
+
+
+def test_rtde_rate_and_timestamps(emulator):
+    rcv = rtde_receive.RTDEReceiveInterface(HOST)
+    try:
+        stamps = []
+        t0 = time.monotonic()
+        while time.monotonic() < t0 + 0.5:
+            ts = rcv.getTimestamp()
+            if not stamps or ts != stamps[-1]:
+                stamps.append(ts)
+            time.sleep(0.0002)
+        wall = time.monotonic() - t0
+        steps = np.diff(stamps) / SPEEDUP
+        assert np.median(steps) == pytest.approx(0.002, rel=1e-6)   # one packet per 2 ms tick
+        assert len(stamps) > 0.4 * 500 * wall                       # most packets seen
+        assert (stamps[-1] - stamps[0]) / SPEEDUP == pytest.approx(wall, rel=0.2)
+    finally:
+        rcv.disconnect()
+
+
+def test_cli_status_json_and_text(emulator, control, capsys):
+    assert cli_main(["robot", "status", "--host", HOST, "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out) == {"flange", "q", "tcp", "model", "version", "safety"}
+    assert len(out["flange"]) == 6 and len(out["q"]) == 6 and out["model"] == "UR5e"
+    np.testing.assert_allclose(out["q"], control.truth()["q"], atol=1e-12)
+    assert cli_main(["robot", "status", "--host", HOST]) == 0
+    text = capsys.readouterr().out
+    assert "UR5e at 127.0.41.1" in text and "(mm, deg)" in text and "safety:  normal" in text
+
+
+def test_unreachable_host_is_one_line_exit_2(capsys):
+    with pytest.raises(ConnectionLost, match="127.0.41.99"):
+        from cellcal.drivers.ur.robot import UrRobot
+        UrRobot("127.0.41.99").connect()
+    assert cli_main(["robot", "status", "--host", "127.0.41.99"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "127.0.41.99" in err[0]
