@@ -25,6 +25,11 @@ protocol:
     divisor: 16384
   no_point_nan: false
   max_raw: 16384                # above full scale: no object in range
+  constants:                    # what the emulator reports: type, firmware, serial, base (mm)
+    0: 603
+    1: 0x0102
+    2: 12345
+    3: 30
   codes:
     "1": "illegal function"
     "2": "illegal data address"

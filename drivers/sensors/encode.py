@@ -169,19 +169,18 @@ def encode_point_registers(profile: SensorProfile, points: np.ndarray) -> list[i
     proto = profile.protocol
     assert isinstance(proto, ModbusPointProtocol)
     regs = [0] * proto.count
+    for offset, value in proto.constants.items():
+        regs[offset] = value
     d = point_distance(points)
 
     def put(rv, value):
         regs[rv.offset:rv.offset + WORDS[rv.type]] = to_registers(value, rv.type, rv.word_order)
 
     scale = 1.0
-    if proto.scale is not None:
+    if proto.scale is not None:  # the emulated device's span: the profile's range
         span_mm = round((profile.range_m[1] - profile.range_m[0]) / proto.unit_m)
         put(proto.scale.value, span_mm)
         scale = span_mm / proto.scale.divisor
-        base = proto.scale.value.offset - 1  # RF60x: the base distance just before the range
-        if base >= 0:
-            regs[base] = round(profile.zero_offset_m / proto.unit_m)
     raw = None
     if d is not None:
         raw = (d - profile.zero_offset_m) / proto.unit_m / scale

@@ -220,9 +220,15 @@ class ModbusPointProtocol(_Strict):
     quality: Optional[Quality] = None
     max_raw: Optional[float] = Field(None, description="raw values above this are no point")
     codes: dict[str, str]
+    constants: dict[int, int] = Field(default_factory=dict, description=(
+        "emulator: fixed registers (offset in the block -> value), e.g. type, serial, base"))
 
     @model_validator(mode="after")
     def _fits(self):
+        for offset in self.constants:
+            if not 0 <= offset < self.count:
+                raise ValueError(f"constant register offset {offset} lies outside the "
+                                 f"{self.count} registers read")
         for name, rv in (("value", self.value), ("scale.value", self.scale and self.scale.value),
                          ("quality.value", self.quality and self.quality.value)):
             if rv is not None and rv.offset + WORDS[rv.type] > self.count:
