@@ -26,8 +26,11 @@ def register(kinds) -> None:
     parser.add_argument("--seed", type=int, default=0, help="noise and fault seed")
     parser.add_argument("--distance-m", type=float, default=None,
                         help="distance measured (m; default from the profile)")
-    parser.add_argument("--host", default="127.0.0.1", help="Modbus: address to listen on")
-    parser.add_argument("--listen-port", type=int, default=0, help="Modbus: TCP port (0: free)")
+    parser.add_argument("--link", choices=("pty", "tcp"), default="pty",
+                        help="serial profiles: a pseudo-terminal (default) or a TCP serial "
+                             "device server (socket:// URL)")
+    parser.add_argument("--host", default="127.0.0.1", help="TCP: address to listen on")
+    parser.add_argument("--listen-port", type=int, default=0, help="TCP: port (0: a free one)")
     parser.set_defaults(handler=run_emulate)
 
 
@@ -43,6 +46,8 @@ def run_emulate(args) -> int:
     options = {"device_id": args.device_id, "seed": args.seed}
     if profile.link.transport != "serial":
         options.update(host=args.host, port=args.listen_port)
+    elif args.link == "tcp":
+        options.update(link="tcp", host=args.host, port=args.listen_port)
     done = threading.Event()
     previous = {s: signal.signal(s, lambda *_: done.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     emulator = start_emulator(profile, None, faults, **options)

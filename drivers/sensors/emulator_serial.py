@@ -2,7 +2,9 @@
 
 ``start_serial_emulator(profile, source, faults)`` opens a pty, answers requests on the master
 side in a thread, and returns a handle whose ``.port`` is the slave's path (open it with the
-serial driver, or any terminal program); ``.stop()`` ends it. Replies are paced as the profile's
+serial driver, or any terminal program); ``.stop()`` ends it. With ``link="tcp"`` it is a serial
+device server instead (raw bytes over TCP, one client at a time): ``.port`` is
+``socket://host:port``. Replies are paced as the profile's
 baud rate would (a pty itself ignores baud rate and buffers everything). The thread sleeps in
 ``select`` between requests: no polling.
 """
@@ -12,6 +14,7 @@ from __future__ import annotations
 import os
 import random
 import select
+import socket
 import threading
 import tty
 
@@ -32,9 +35,15 @@ class SerialEmulator:
 
     def __init__(self, profile: SensorProfile, source: Source | None = None,
                  faults: Faults | None = None, device_id: int | None = None,
-                 channels: int = 1, pace: bool = True, seed: int = 0):
+                 channels: int = 1, pace: bool = True, seed: int = 0,
+                 link: str = "pty", host: str = "127.0.0.1", port: int = 0):
         if profile.link.transport != "serial":
             raise ValueError(f"profile {profile.name} is not a serial profile")
+        if link not in ("pty", "tcp"):
+            raise ValueError(f"link is 'pty' or 'tcp', got {link!r}")
+        self.link, self.host, self._want_port = link, host, port
+        self._listener: socket.socket | None = None
+        self._client: socket.socket | None = None
         self.profile = profile
         self.source = source or default_source(profile, seed)
         self.faults = faults or Faults()
@@ -54,9 +63,13 @@ class SerialEmulator:
     # lifecycle -------------------------------------------------------------------------------
 
     def start(self) -> "SerialEmulator":
-        self._master, self._slave = os.openpty()
-        tty.setraw(self._slave)  # no echo, no CR/LF translation before the driver opens it
-        self.port = os.ttyname(self._slave)
+        if self.link == "pty":
+            self._master, self._slave = os.openpty()
+            tty.setraw(self._slave)  # no echo, no CR/LF translation before the driver opens it
+            self.port = os.ttyname(self._slave)
+        else:  # a serial device server: raw bytes over TCP, one client at a time
+            self._listener = socket.create_server((self.host, self._want_port))
+            self.port = f"socket://{self.host}:{self._listener.getsockname()[1]}"
         self._wake_r, self._wake_w = os.pipe()
         self._thread = threading.Thread(target=self._run, name=f"emulator {self.profile.name}",
                                         daemon=True)
@@ -74,6 +87,9 @@ class SerialEmulator:
                 os.close(fd)
             except OSError:
                 pass
+        for sock in (self._client, self._listener):
+            if sock is not None:
+                sock.close()
         self._thread = None
 
     def __enter__(self):
@@ -86,16 +102,34 @@ class SerialEmulator:
 
     def _run(self) -> None:
         proto = self.profile.protocol
-        framer = AsciiFramer(proto.terminator) if isinstance(proto, AsciiProtocol) \
-            else BinaryFramer(proto.frame)
+
+        def new_framer():
+            return AsciiFramer(proto.terminator) if isinstance(proto, AsciiProtocol) \
+                else BinaryFramer(proto.frame)
+        framer = new_framer()
         while not self._stop.is_set():
-            ready, _, _ = select.select([self._master, self._wake_r], [], [])
+            watch = [self._wake_r] + ([self._master] if self.link == "pty" else
+                                      [s for s in (self._listener, self._client) if s])
+            ready, _, _ = select.select(watch, [], [])
             if self._wake_r in ready:
                 break
+            if self._listener is not None and self._listener in ready:
+                if self._client is not None:
+                    self._client.close()
+                self._client, _ = self._listener.accept()
+                framer = new_framer()
+                continue
             try:
-                data = os.read(self._master, 4096)
+                data = os.read(self._master, 4096) if self.link == "pty" else \
+                    self._client.recv(4096)
             except OSError:
-                break
+                if self.link == "pty":
+                    break
+                data = b""
+            if not data and self.link == "tcp":  # the client went away
+                self._client.close()
+                self._client = None
+                continue
             for request in framer.feed(data):
                 reply = self._answer(request)
                 if reply:
@@ -108,7 +142,10 @@ class SerialEmulator:
             if self._stop.wait(len(data) * bits / self.profile.link.baudrate):
                 return
         try:
-            os.write(self._master, data)
+            if self.link == "pty":
+                os.write(self._master, data)
+            elif self._client is not None:
+                self._client.sendall(data)
         except OSError:
             pass
 

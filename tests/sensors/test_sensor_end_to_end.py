@@ -251,3 +251,19 @@ def test_emulator_backed_by_the_simulated_world(name):
     with start_emulator(p, world.measure_now) as em, make_sensor(p, em.port) as s:
         got = s.read_points(1.5)
     np.testing.assert_allclose(got, expected, atol=tolerance(p) + 1e-12)
+
+
+@pytest.mark.parametrize("name", ["keyence-il-dlrs1a", "sick-profiler2"])
+def test_serial_profile_over_a_socket_url(name):
+    """The serial driver opens ``socket://`` like a tty: the emulator as a device server."""
+    p = load_profile(name)
+    truth = Truth(truth_points(p))
+    with start_emulator(p, truth, link="tcp") as em:
+        assert em.port.startswith("socket://127.0.0.1:")
+        with make_sensor(p, em.port) as s:
+            check_good(p, s, truth)
+            em.faults.inject("garbage")
+            check_good(p, s, truth)
+            assert s.bad_frames >= 1
+        with make_sensor(p, em.port) as again:  # a second client after the first left
+            check_good(p, again, truth)
