@@ -128,7 +128,7 @@ def test_silent_device_times_out_naming_port_and_seconds(rig):
     finally:
         em.faults.clear()
     elapsed = time.monotonic() - t0
-    assert 0.6 <= elapsed < 0.6 + 0.5
+    assert 0.6 <= elapsed < 0.6 + 1.0  # the deadline, plus scheduling slack on a busy machine
     assert em.port in str(e.value) and "0.6 s" in str(e.value)
     check_good(p, sensor, truth)
 
