@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import os
 import select
+import signal
 import socket
 import subprocess
 import sys
@@ -43,12 +44,25 @@ class EmulatorControl:
     def truth(self) -> dict:
         return json.loads(self.command("emulator truth"))
 
-    def fault(self, kind: str, at: float | None = 0.5, down_s: float = 0.0) -> None:
+    def fault(self, kind: str, at: float | None = 0.5, down_s: float | None = None) -> None:
+        """Arm a fault for the next move at path fraction ``at`` (None: now); ``down_s``: how
+        long the ports refuse connections (drop, data_stop; None: the emulator's default)."""
         when = "now" if at is None else f"{at:g}"
-        self.command(f"emulator fault {kind} at={when} down={down_s:g}")
+        down = "" if down_s is None else f" down={down_s:g}"
+        self.command(f"emulator fault {kind} at={when}{down}")
 
     def clear(self) -> None:
         self.command("emulator clear")
+
+
+def _die_with_parent() -> None:
+    """In the child (Linux): get SIGTERM when the parent dies, so a crashed test leaves no
+    emulator holding its ports."""
+    try:
+        import ctypes
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
 
 
 class EmulatorProcess:
@@ -65,7 +79,8 @@ class EmulatorProcess:
 
     def start(self, timeout_s: float = 10.0) -> "EmulatorProcess":
         self.proc = subprocess.Popen(self.args, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                     text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+                                     text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"},
+                                     preexec_fn=_die_with_parent if sys.platform == "linux" else None)
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             ready, _, _ = select.select([self.proc.stdout], [], [], 0.1)

@@ -9,13 +9,17 @@ Faults (``arm_fault``): each fires once, when an active move reaches the path fr
 (default 0.5), or at once with ``at=None`` (or when no move is needed):
 
 * ``drop``: every client connection is closed and the ports refuse connections for ``down_s``
-  seconds; the arm keeps executing its move (a real controller does not stop when the link
-  drops);
+  seconds (default 1); the arm keeps executing its move (a real controller does not stop when
+  the link drops). With ``down_s=0`` ur_rtde 1.6.5's control interface reconnects at once and
+  then again on every pass of its receive loop (it never resets its reconnect flag), which
+  ends in a crash of the client: keep ``down_s`` above 0;
 * ``protective_stop`` / ``emergency_stop``: the arm halts, the safety bits say so, the program
   pauses (protective) or stops (emergency);
 * ``stall``: the arm freezes at ``at`` while the move stays active: a move that never finishes;
 * ``data_stop``: RTDE data stops flowing on the connections open at that moment (they stay
-  open; new connections get data);
+  open) and port 30004 refuses new connections for ``down_s`` seconds (default 3, longer than
+  ur_rtde's 2.5 s read deadline, so its own reconnect attempt fails cleanly); the dashboard
+  keeps answering;
 * ``program_stop``: the program stops (as if stopped on the pendant); the arm decelerates;
 * ``not_remote``: the dashboard reports that the robot is not in remote control.
 """
@@ -52,6 +56,7 @@ SAFETY_BITS = {"normal": 1 << 0, "protective_stop": (1 << 2) | (1 << 10),
 DASHBOARD_SAFETY = {"normal": "NORMAL", "protective_stop": "PROTECTIVE_STOP",
                     "emergency_stop": "ROBOT_EMERGENCY_STOP"}
 ROBOT_MODE_RUNNING, ROBOT_MODE_IDLE = 7, 5
+DEFAULT_DOWN_S = {"drop": 1.0, "data_stop": 3.0}
 PROGRAM_STOP_DECEL = 4.0  # rad/s^2
 
 
@@ -59,7 +64,7 @@ PROGRAM_STOP_DECEL = 4.0  # rad/s^2
 class ArmedFault:
     kind: str
     at: Optional[float] = 0.5
-    down_s: float = 0.0
+    down_s: Optional[float] = None
 
 
 def _version_tuple(text: str) -> tuple[int, int, int, int]:
@@ -98,7 +103,7 @@ class Controller:
         self.faults: list[ArmedFault] = []
         self.events: list[str] = []
         self.on_drop: Callable[[float], None] = lambda down_s: None
-        self.on_data_stop: Callable[[], None] = lambda: None
+        self.on_data_stop: Callable[[float], None] = lambda down_s: None
         self._base = {n: self._zero(t) for n, t in OUTPUT_TYPES.items()}
         self._base.update(joint_mode=[253] * 6, joint_temperatures=[30.0] * 6,
                           actual_main_voltage=48.0, actual_robot_voltage=48.0,
@@ -185,7 +190,8 @@ class Controller:
         return True
 
     # faults -----------------------------------------------------------------------------------
-    def arm_fault(self, kind: str, at: Optional[float] = 0.5, down_s: float = 0.0) -> None:
+    def arm_fault(self, kind: str, at: Optional[float] = 0.5,
+                  down_s: Optional[float] = None) -> None:
         if kind not in FAULT_KINDS:
             raise ValueError(f"unknown fault '{kind}' (known: {', '.join(FAULT_KINDS)})")
         with self.lock:
@@ -216,7 +222,9 @@ class Controller:
             self._log("protective stop released")
             return True
 
-    def fire_fault(self, kind: str, down_s: float = 0.0) -> None:
+    def fire_fault(self, kind: str, down_s: Optional[float] = None) -> None:
+        if down_s is None:
+            down_s = DEFAULT_DOWN_S.get(kind, 0.0)
         with self.lock:
             self._log(f"fault {kind} fired at fraction {self.arm.fraction:.2f}")
             if kind in ("protective_stop", "emergency_stop"):
@@ -236,7 +244,7 @@ class Controller:
             elif kind == "drop":
                 self.on_drop(down_s)
             elif kind == "data_stop":
-                self.on_data_stop()
+                self.on_data_stop(down_s)
 
     # time ---------------------------------------------------------------------------------------
     def tick(self) -> None:

@@ -105,7 +105,7 @@ class DashboardServer:
             return "ok"
         if words[0] == "fault" and len(words) >= 2:
             at: float | None = 0.5
-            down = 0.0
+            down: float | None = None
             try:
                 for opt in words[2:]:
                     key, _, val = opt.partition("=")

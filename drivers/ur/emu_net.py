@@ -2,7 +2,8 @@
 
 ``TcpService(host, port, handler)``: ``handler(sock)`` runs on its own thread for each accepted
 client and returns when the client is done. ``drop(down_s)`` closes every client connection
-and, for ``down_s`` seconds, closes the listening socket too so connections are refused.
+and, for ``down_s`` seconds, closes the listening socket too so connections are refused;
+``refuse(down_s)`` only refuses new connections.
 """
 
 from __future__ import annotations
@@ -77,10 +78,13 @@ class TcpService:
 
     def drop(self, down_s: float) -> None:
         """Close all clients; refuse new connections for ``down_s`` seconds."""
+        self.refuse(down_s)
+        self.close_clients()
+
+    def refuse(self, down_s: float) -> None:
+        """Refuse new connections for ``down_s`` seconds; open connections stay."""
         if down_s > 0 and self._listener is not None:
             self._close_listener()
-        self.close_clients()
-        if down_s > 0:
             def reopen() -> None:
                 time.sleep(down_s)
                 if not self._closed:

@@ -16,7 +16,7 @@ from .emu_controller import Controller
 log = logging.getLogger(__name__)
 
 _DEF = re.compile(r"^(?:def|sec)\s+([A-Za-z_][A-Za-z0-9_]*)\s*\(\s*\)\s*:", re.M)
-_END = re.compile(r"^end[ \t]*\r?$", re.M)
+_END = re.compile(r"^end[ \t]*\r?(?:\n|\Z)", re.M)
 
 
 def split_programs(buffer: str) -> tuple[list[tuple[str, str]], str]:

@@ -42,12 +42,16 @@ class Emulator:
             TcpService(host, SCRIPT_PORT, ScriptPortServer(ctl).handler, "script"),
         ]
         ctl.on_drop = self._drop
-        ctl.on_data_stop = self.rtde.stop_data
+        ctl.on_data_stop = self._data_stop
         self._stop = threading.Event()
 
     def _drop(self, down_s: float) -> None:
         for s in self.services:
             s.drop(down_s)
+
+    def _data_stop(self, down_s: float) -> None:
+        self.rtde.stop_data()
+        self.services[0].refuse(down_s)
 
     def start(self) -> None:
         for s in self.services:
@@ -94,8 +98,9 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     p.add_argument("--fault", action="append", default=[], metavar="KIND[@AT]",
                    help=f"arm a fault ({', '.join(FAULT_KINDS)}), firing at path fraction AT "
                         "(default 0.5) of the next move; may repeat")
-    p.add_argument("--down-s", type=float, default=0.0,
-                   help="with the drop fault: seconds the ports refuse connections")
+    p.add_argument("--down-s", type=float, default=None,
+                   help="drop / data_stop faults: seconds the ports refuse connections "
+                        "(default 1 / 3)")
     p.add_argument("--cell", help="a cell YAML: its simulation truth (repeatability) is used")
     p.add_argument("--seed", type=int, default=None, help="seed of the truth's random source")
     p.add_argument("--q-start", type=float, nargs=6, default=None, metavar="Q",

@@ -40,6 +40,7 @@ __all__ = ["UrRobot"]
 
 STOPL_DECEL_M_S2 = 2.0
 STOPJ_DECEL_RAD_S2 = 4.0
+RETIRE_SETTLE_S = 3.0  # ur_rtde's 2.5 s read deadline, then its own reconnect
 
 
 def _trapezoid_s(length: float, v: float, a: float) -> float:
@@ -55,13 +56,14 @@ class UrRobot:
 
     ``stale_s``: wall seconds without a new RTDE packet that count as a lost link.
     ``move_margin_s``: a move's deadline is its duration at the commanded speed times 1.5 plus
-    this many seconds. ``reached_m`` / ``reached_rad``: how close a settled move must be.
+    this many seconds. ``stop_retry_s``: how long a stop through the dashboard is retried
+    when the link is gone. ``reached_m`` / ``reached_rad``: how close a settled move must be.
     """
 
     def __init__(self, host: str, limits=None, settle_packets: int = 5,
                  settle_speed_rad_s: float = 1e-3, stale_s: float = 0.5,
                  move_margin_s: float = 2.0, reached_m: float = 1e-3, reached_rad: float = 5e-3,
-                 poll_s: float = 0.002) -> None:
+                 poll_s: float = 0.002, stop_retry_s: float = 1.0) -> None:
         self.host = host
         self.name = f"UR at {host}"
         self.limits = limits
@@ -71,6 +73,7 @@ class UrRobot:
         self.move_margin_s = float(move_margin_s)
         self.reached_m, self.reached_rad = float(reached_m), float(reached_rad)
         self.poll_s = float(poll_s)
+        self.stop_retry_s = float(stop_retry_s)
         self.info: RobotInfo | None = None
         self.T_flange_tcp = Pose.identity()
         self._rcv = None
@@ -79,6 +82,8 @@ class UrRobot:
         self._last_ts: float | None = None
         self._last_ts_wall = 0.0
         self._last_move = "l"
+        self._retired: list = []
+        self._lost = False
 
     # connection ---------------------------------------------------------------------------
     def connect(self) -> RobotInfo:
@@ -133,18 +138,50 @@ class UrRobot:
             raise ConnectionLost(self.name, f"no answer to getTCPOffset from {self.host}")
         self.T_flange_tcp = Pose.from_ur(tcp)
         self._last_ts = None
+        self._lost = False
 
     def close(self) -> None:
-        """Stop the control script and close every link; never raises."""
-        for what, fn in (("stop script", lambda: self._ctl and self._ctl.stopScript()),
-                         ("control", lambda: self._ctl and self._ctl.disconnect()),
-                         ("receive", lambda: self._rcv and self._rcv.disconnect()),
-                         ("dashboard", lambda: self._dash and self._dash.disconnect())):
-            try:
-                fn()
-            except Exception as e:  # closing must not hide the error that led here
-                log.warning("%s: closing %s failed: %s", self.name, what, e)
+        """Stop the control script and close every link; never raises.
+
+        ur_rtde's destructors disconnect (and sleep 0.5 s each), so the interfaces are
+        released rather than disconnected twice. Links retired after a failure are released
+        once ur_rtde's own reconnect has had time to settle (up to ``RETIRE_SETTLE_S``)."""
+        try:
+            if self._ctl is not None and self._rcv is not None and self._rcv.isConnected() \
+                    and self._rcv.getRuntimeState() == st.RUNTIME_PLAYING:
+                self._ctl.stopScript()
+        except Exception as e:  # closing must not hide the error that led here
+            log.warning("%s: stopping the control script failed: %s", self.name, e)
+        try:
+            if self._dash is not None:
+                self._dash.disconnect()
+        except Exception as e:
+            log.warning("%s: closing the dashboard failed: %s", self.name, e)
         self._ctl = self._rcv = self._dash = None
+        self._release_retired(wait=True)
+
+    def _retire_links(self) -> None:
+        """Set the RTDE interfaces aside after a failure. ur_rtde's control interface then
+        reconnects by itself on its own thread (after its 2.5 s read deadline when data
+        stalls); destroying it during that reconnect crashes the process, so it is kept until
+        ``RETIRE_SETTLE_S`` have passed."""
+        now = time.monotonic()
+        self._lost = True
+        for iface in (self._ctl, self._rcv):
+            if iface is not None:
+                self._retired.append((now, iface))
+        self._ctl = self._rcv = None
+
+    def _release_retired(self, wait: bool) -> None:
+        for item in list(self._retired):
+            remaining = item[0] + RETIRE_SETTLE_S - time.monotonic()
+            if remaining > 0:
+                if not wait:
+                    continue
+                time.sleep(remaining)
+            self._retired.remove(item)   # the destructor disconnects
+        if wait:
+            self._retired.clear()
 
     def _check_dashboard(self, need_remote: bool) -> None:
         try:
@@ -163,6 +200,8 @@ class UrRobot:
         """The newest packet's timestamp; ConnectionLost if the link is down or data is stale."""
         rcv = self._rcv
         if rcv is None:
+            if self._lost:
+                raise ConnectionLost(self.name, f"the RTDE link to {self.host} was lost")
             raise DeviceError(self.name, "not connected")
         if not rcv.isConnected():
             raise ConnectionLost(self.name, f"RTDE link to {self.host}:30004 lost")
@@ -191,29 +230,38 @@ class UrRobot:
         try:
             return self._state()
         except ConnectionLost as first:
-            log.warning("%s: %s; reconnecting once", self.name, first)
+            log.warning("%s; reconnecting once", first)
             if not self._reconnect():
                 raise
             return self._state()
 
     def _reconnect(self) -> bool:
-        """One attempt at new links (ur_rtde's control connect stops a running script)."""
-        for iface in (self._ctl, self._rcv):
-            try:
-                if iface is not None:
-                    iface.disconnect()
-            except Exception as e:
-                log.info("%s: disconnect before reconnect: %s", self.name, e)
-        self._ctl = self._rcv = None
+        """One attempt at new links, while idle (ur_rtde's control connect stops a running
+        script and uploads it again)."""
+        self._retire_links()
+        self._release_retired(wait=True)
         try:
-            if self._dash is not None:
-                self._dash.disconnect()
-                self._dash.connect(1500)
+            self._dashboard(reconnect=True)
             self._open_rtde()
             return True
         except Exception as e:  # the caller raises its own, clearer error
             log.warning("%s: reconnect failed: %s", self.name, e)
+            self._retire_links()
             return False
+
+    def _dashboard(self, reconnect: bool):
+        """The dashboard client, reconnected first if asked (ur_rtde raises on a dead one)."""
+        import dashboard_client
+        if self._dash is None:
+            self._dash = dashboard_client.DashboardClient(self.host)
+            reconnect = True
+        if reconnect:
+            try:
+                self._dash.disconnect()
+            except Exception:
+                pass
+            self._dash.connect(1500)
+        return self._dash
 
     def _check_can_move(self) -> None:
         state = self._state()
@@ -332,14 +380,33 @@ class UrRobot:
                 raise DeviceTimeout(self.name, deadline_s, f"{what} did not finish")
 
     def _lost_during_move(self, what: str, err: ConnectionLost) -> ConnectionLost:
-        """The link dropped mid-move: stop by any way left, one reconnect, then report."""
-        self.stop()
+        """The link dropped mid-move: stop through the dashboard (its own socket, reconnected
+        once if needed), set the RTDE links aside, report. ``read_state`` reconnects later."""
+        stopped = self._dashboard_stop()
+        self._retire_links()
         why = str(err).split(": ", 1)[-1]
-        if self._reconnect():
-            self.stop()
-            return ConnectionLost(self.name, f"{what}: {why}; reconnected and stopped the robot")
-        return ConnectionLost(self.name, f"{what}: {why}; reconnecting failed: the robot may "
-                                         "still be moving, check it")
+        if stopped:
+            return ConnectionLost(self.name, f"{what}: {why}; the robot was stopped through the "
+                                             "dashboard")
+        return ConnectionLost(self.name, f"{what}: {why}; the dashboard does not answer either: "
+                                         "the robot may still be moving, check it")
+
+    def _dashboard_stop(self) -> bool:
+        """``stop`` on the dashboard; if its socket is dead, reconnect and retry for up to
+        ``stop_retry_s`` (a controller restarting its servers answers again quickly)."""
+        t_end = time.monotonic() + self.stop_retry_s
+        reconnect = False
+        while True:
+            try:
+                self._dashboard(reconnect).stop()
+                return True
+            except Exception as e:
+                log.info("%s: dashboard stop failed: %s", self.name, e)
+            if time.monotonic() > t_end:
+                return False
+            if reconnect:
+                time.sleep(0.2)
+            reconnect = True
 
     def stop(self) -> None:
         """Stop now: stopL/stopJ, else stop the script, else dashboard ``stop``. Never raises."""
@@ -364,12 +431,8 @@ class UrRobot:
                 return
             except Exception as e:
                 log.warning("%s: stopScript failed: %s", self.name, e)
-        try:
-            if self._dash is not None:
-                self._dash.stop()
-                return
-        except Exception as e:
-            log.warning("%s: dashboard stop failed: %s", self.name, e)
+        if self._dashboard_stop():
+            return
         log.error("%s: could not send a stop: check the robot", self.name)
 
     # tool ---------------------------------------------------------------------------------------

@@ -8,6 +8,7 @@ from cellcal.drivers.ur.emu_client import EmulatorControl, EmulatorProcess
 from cellcal.drivers.ur.robot import UrRobot
 
 SPEEDUP = 10.0
+HOME_Q = [0.0, -1.3, 1.6, -1.87, -1.57, 0.0]   # the emulator's start joints (rad)
 LIMITS = LimitsConfig(speed_m_s=0.25, accel_m_s2=1.0, joint_speed_rad_s=1.0,
                       joint_accel_rad_s2=2.0,
                       workspace=WorkspaceBox(min=[-1.0, -1.0, 0.0], max=[1.0, 1.0, 1.0]))
@@ -37,5 +38,6 @@ def control(emulator) -> EmulatorControl:
 @pytest.fixture
 def robot(emulator, control):
     r = make_robot(emulator.host)
+    r.move_j(HOME_Q, 1.0, 2.0)              # each test starts from the same pose
     yield r
     r.close()

@@ -127,11 +127,11 @@ def test_rtde_rate_and_timestamps(emulator):
             if not stamps or ts != stamps[-1]:
                 stamps.append(ts)
             time.sleep(0.0002)
-        wall = time.monotonic() - t0
         steps = np.diff(stamps) / SPEEDUP
         assert np.median(steps) == pytest.approx(0.002, rel=1e-6)   # one packet per 2 ms tick
-        assert len(stamps) > 0.4 * 500 * wall                       # most packets seen
-        assert (stamps[-1] - stamps[0]) / SPEEDUP == pytest.approx(wall, rel=0.2)
+        sent = (stamps[-1] - stamps[0]) / SPEEDUP / 0.002           # packets the emulator sent
+        assert sent > 50 and len(stamps) > 0.6 * sent               # the client saw most
+        # (the wall-clock rate depends on the machine's load: see tests/benchmarks/bench_ur.py)
     finally:
         rcv.disconnect()
 

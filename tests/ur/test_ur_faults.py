@@ -58,7 +58,7 @@ def test_safety_stop_mid_move(emulator, control, robot, kind, words):
 
 
 def test_a_move_that_never_finishes_times_out_and_is_stopped(emulator, control, robot):
-    start, target = _target(robot)
+    start, target = _target(robot, dz=-0.03)        # short: the deadline is in real time
     control.fault("stall", at=0.4)
     t0 = time.monotonic()
     with pytest.raises(DeviceTimeout, match="move_l did not finish within"):
@@ -71,9 +71,9 @@ def test_a_move_that_never_finishes_times_out_and_is_stopped(emulator, control, 
 
 def test_data_that_stops_flowing_is_a_lost_link_and_the_robot_stops(emulator, control, robot):
     start, target = _target(robot)
-    control.fault("data_stop", at=0.3)
+    control.fault("data_stop", at=0.2)             # slow move: 1 s of wall time
     with pytest.raises(ConnectionLost, match=f"no RTDE data from {HOST}.*stopped through the dash"):
-        robot.move_l(target, 0.05, 0.5)
+        robot.move_l(target, 0.01, 0.5)
     truth = _wait_still(control, 0.5)
     assert _part_way(truth, start, target)
     state = robot.read_state()                      # idle: one reconnect, then fresh data
@@ -82,19 +82,19 @@ def test_data_that_stops_flowing_is_a_lost_link_and_the_robot_stops(emulator, co
 
 def test_connection_dropped_mid_move_reconnects_once_and_stops(emulator, control, robot):
     start, target = _target(robot)
-    control.fault("drop", at=0.3)
+    control.fault("drop", at=0.2, down_s=0.4)      # the ports are back within stop_retry_s
     with pytest.raises(ConnectionLost, match=f"RTDE link to {HOST}.*lost.*stopped through the"):
-        robot.move_l(target, 0.05, 0.5)
+        robot.move_l(target, 0.01, 0.5)
     truth = _wait_still(control, 0.5)
     assert _part_way(truth, start, target)
 
 
 def test_connection_gone_for_good_says_the_robot_may_still_move(emulator, control, robot):
     start, target = _target(robot)
-    control.fault("drop", at=0.3, down_s=1.5)
+    control.fault("drop", at=0.3, down_s=2.0)
     with pytest.raises(ConnectionLost, match=f"{HOST}.*does not answer.*may still be moving"):
         robot.move_l(target, 0.1, 0.5)
-    time.sleep(1.6)
+    time.sleep(1.0)
     truth = _wait_still(control)                    # the controller finished its move alone
     assert abs(truth["flange_reported"][2] - target.t[2]) < 1e-6
 
@@ -119,10 +119,10 @@ def test_not_in_remote_control(emulator, control):
 
 def test_ctrl_c_during_a_move_stops_the_robot(emulator, control, robot):
     start, target = _target(robot)
-    timer = threading.Timer(0.1, _thread.interrupt_main)
+    timer = threading.Timer(0.2, _thread.interrupt_main)
     timer.start()
     with pytest.raises(KeyboardInterrupt):
-        robot.move_l(target, 0.05, 0.5)
+        robot.move_l(target, 0.02, 0.5)
     timer.cancel()
     truth = _wait_still(control, 0.5)
     assert _part_way(truth, start, target)
