@@ -224,6 +224,7 @@ def test_resume_refuses_a_dataset_of_another_cell(tmp_path):
 def _example_cell(tmp_path, name: str, **tolerances):
     data = yaml.safe_load((REPO / "config" / "cells" / f"{name}.yaml").read_text())
     data.setdefault("tolerances", {}).update(tolerances)
+    data.setdefault("plan", {})["candidates"] = 800      # quicker planning for the tests
     path = tmp_path / f"{name}.yaml"
     path.write_text(yaml.safe_dump(data, sort_keys=False))
     return path

@@ -67,7 +67,7 @@ def test_demo_json_and_truth_within_reported_sigma(tmp_path, capsys):
 
 
 def test_ctrl_c_mid_move_leaves_the_robot_stopped(tmp_path):
-    with emulated_cell(tmp_path, speedup=0.5) as cell:
+    with emulated_cell(tmp_path, speedup=1.0) as cell:
         proc = _calibrate_process(cell.path, tmp_path / "run")
         try:
             # wait for a plan move (not the zero-length move home) to be under way
@@ -95,7 +95,7 @@ def test_ctrl_c_mid_move_leaves_the_robot_stopped(tmp_path):
 
 
 def test_killed_run_resumes_losing_no_finished_pose(tmp_path):
-    with emulated_cell(tmp_path, speedup=4.0) as cell:
+    with emulated_cell(tmp_path, speedup=8.0) as cell:
         ds = tmp_path / "run" / "calibration.jsonl"
         proc = _calibrate_process(cell.path, tmp_path / "run")
         try:
