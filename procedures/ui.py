@@ -34,6 +34,7 @@ class Ui:
             try:
                 self.console.print(text, end="")
                 line = sys.stdin.readline() if sys.stdin else ""
+                self.console.print()  # the reply is not echoed: end the question's line
             except (OSError, ValueError):
                 return None
             return line.rstrip("\n") if line else None
