@@ -1,5 +1,7 @@
 """The planner: every pose passes the checks, the design beats random, bad input is named."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -24,8 +26,8 @@ def _update(cell, section, **kw):
 
 @pytest.fixture(scope="module")
 def plans():
-    from conftest import CELLS
-    return {n: planning.plan(load_cell(CELLS / f"{n}.yaml"))
+    cells = Path(__file__).resolve().parents[2] / "config" / "cells"
+    return {n: planning.plan(load_cell(cells / f"{n}.yaml"))
             for n in ("stripe-plane", "point-sphere", "cell-stripe-plane")}
 
 
