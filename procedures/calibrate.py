@@ -215,6 +215,10 @@ def _solve_and_finish(opts, ui, cell, dev, ds_path: Path, out_dir: Path) -> Cali
     verdict = judge(spec, cell.tolerances, cell.sensor.kind)
     rows = result_rows(spec, cell.mount)
     ui.print(rows_table(rows, "Calibration result"))
+    per_pose = [f"#{smp.id} {np.sqrt(np.mean(np.square(r))) * 1000:.3f}" if len(r) else
+                f"#{smp.id} -" for smp, r in zip(ds.samples, result.residuals_per_pose)]
+    ui.print("residual rms per pose (mm; - = nothing seen): " + ", ".join(per_pose),
+             soft_wrap=True)
     for n in verdict.notes:
         ui.print(f"note: {n}")
     if verdict.ok:
