@@ -16,7 +16,9 @@ Every candidate goes through the checks in this order and is counted under the f
 (``Plan.rejected``): ``unreachable`` (no IK branch), ``joint_limits``, ``singularity``
 (``UrArm.manipulability`` below ``limits.min_singularity``), ``workspace`` (flange position
 outside ``limits.workspace``), ``out_of_range`` (fewer than ``MIN_POINTS[kind]`` rays hit the
-nominal reference with a depth inside the measuring range shrunk by ``RANGE_MARGIN_M``).
+nominal reference with a depth inside the measuring range shrunk by ``RANGE_MARGIN_M``; on a
+sphere such a ray must also hit the sphere shrunk by ``RIM_MARGIN_M``, so that a truth a few mm
+off the nominal still gives the points).
 
 Each accepted candidate gets its information matrix over the solver's parameters
 (``cellcal.model``: sensor position m, orientation rad about the sensor axes, then the free
@@ -29,13 +31,12 @@ greedily (criteria ``CRITERIA``, computed within the subspace the whole pool can
 scaled by the targets. The greedy stops once every determined sensor component reaches
 ``plan.target_std_mm`` / ``target_std_deg`` (and at least ``min_poses`` are chosen), or at
 ``plan.poses``. Then Fedorov-style exchanges (swap a chosen pose for a pool pose while the worst
-target-scaled variance drops) try to reach the target with fewer poses, within ``REFINE_S``
-seconds. The chosen poses are ordered nearest-neighbour in joint space from home.
+target-scaled variance drops) try to reach the target with fewer poses, within a fixed budget of
+``EXCHANGE_BUDGET`` sweeps over a short list (deterministic: the same config gives the same plan). The chosen poses are ordered nearest-neighbour in joint space from home.
 """
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 from typing import Optional
 
@@ -49,7 +50,7 @@ from cellcal.kinematics import UrArm
 from cellcal.model import Batch, Problem, State, evaluate
 from cellcal.noise import NoiseModel
 from cellcal.observability import Observability, analyse
-from cellcal.references import Reference, reference_from_dict
+from cellcal.references import Reference, Sphere, reference_from_dict
 from cellcal.sensor_geometry import Rays, ideal_points_batch, sensor_rays
 
 __all__ = ["PlannedPose", "Plan", "CandidatePool", "plan", "build_pool", "select_greedy",
@@ -59,10 +60,11 @@ CHECKS = ("unreachable", "joint_limits", "singularity", "workspace", "out_of_ran
 CRITERIA = ("D", "Ds", "A", "E")
 MIN_POINTS = {"point": 1, "stripe": 3, "cloud": 6}
 RANGE_MARGIN_M = 0.005
+RIM_MARGIN_M = 0.005
 Q_SEED = np.array([0.0, -1.57, 1.57, -1.57, -1.57, 0.0])
 SPHERE_USE = 0.8         # share of a sphere's radius the pivot is moved off its crown
-EXCHANGE_POOL = 800      # candidates the exchange step considers (best D gain)
-REFINE_S = 3.0           # seconds of exchange refinement after the greedy selection
+EXCHANGE_POOL = 500      # candidates the exchange step considers (best D gain)
+EXCHANGE_BUDGET = 150    # chosen-pose positions the exchange step may try to swap, in all
 FOV_USE = 0.7            # share of the half field of view the pivot is moved across
 
 
@@ -164,10 +166,19 @@ def _home(cell: CellConfig, arm: UrArm, T_home: Optional[Pose], q_home) -> Plann
 
 
 def _hits(cell: CellConfig, rays: Rays, ref: Reference, T_cs: np.ndarray):
+    """Nominal hits ``(points (K, N, 3), ok (K, N), sure (K, N))``: ``ok`` where the depth is
+    inside the range shrunk by ``RANGE_MARGIN_M``; ``sure`` where, on a sphere, the ray also
+    hits the sphere shrunk by ``RIM_MARGIN_M`` (so a truth a few mm off still gives the point;
+    the visibility check counts these, the information uses every ``ok`` point)."""
     near, far = cell.sensor.range_m
     margin = min(RANGE_MARGIN_M, 0.1 * (far - near))
     T_sc = np.linalg.inv(T_cs)
-    return ideal_points_batch(rays, ref, T_sc, (near + margin, far - margin))
+    pts, ok = ideal_points_batch(rays, ref, T_sc, (near + margin, far - margin))
+    sure = ok
+    if isinstance(ref, Sphere):
+        inner = Sphere(ref.center, ref.radius - min(RIM_MARGIN_M, 0.3 * ref.radius))
+        sure = ok & ideal_points_batch(rays, inner, T_sc, (0.0, np.inf))[1]
+    return pts, ok, sure
 
 
 # candidates ---------------------------------------------------------------------------------
@@ -234,8 +245,8 @@ def build_pool(cell: CellConfig, *, n_candidates: Optional[int] = None,
     rays = sensor_rays(cell.sensor.kind, cell.sensor.points, cell.sensor.fov_deg)
     kind = cell.sensor.kind
     T_cs_home = _T_carrier_sensor(cell.mount, home.T_base_flange.as_matrix()[None], X)
-    pts_home, ok_home = _hits(cell, rays, ref, T_cs_home)
-    n_home = int(ok_home.sum())
+    pts_home, ok_home, sure_home = _hits(cell, rays, ref, T_cs_home)
+    n_home = int(sure_home.sum())
     if n_home < MIN_POINTS[kind]:
         near, far = cell.sensor.range_m
         raise PlanError(
@@ -255,8 +266,8 @@ def build_pool(cell: CellConfig, *, n_candidates: Optional[int] = None,
     box = cell.limits.workspace
     pos = T_bf[:, :3, 3]
     in_box = np.all((pos >= np.array(box.min)) & (pos <= np.array(box.max)), axis=1)
-    pts, ok = _hits(cell, rays, ref, T_cs)
-    seen = ok.sum(axis=1) >= MIN_POINTS[kind]
+    pts, ok, sure = _hits(cell, rays, ref, T_cs)
+    seen = sure.sum(axis=1) >= MIN_POINTS[kind]
     passes = [reachable, within, manip >= cell.limits.min_singularity, in_box, seen]
     alive = np.ones(n, dtype=bool)
     rejected: dict[str, int] = {}
@@ -318,13 +329,13 @@ def _score(M: np.ndarray, criterion: str, back: np.ndarray) -> np.ndarray:
 
 def select_greedy(pool: CandidatePool, targets: np.ndarray, max_poses: int,
                   criterion: str = "D", min_poses: int = 1,
-                  stop_at_target: bool = True, refine_s: float = 0.0,
+                  stop_at_target: bool = True, refine: bool = False,
                   ) -> tuple[list[int], Observability, bool]:
     """Greedy optimal design over the pool: ``(chosen indices, prediction, target met)``.
 
     ``targets`` (6,): one-sigma goals, m then rad, for the sensor pose components. With
-    ``refine_s > 0`` the greedy set is then improved by exchanges (``_exchange``) for up to that
-    many seconds: to reach the target within ``max_poses`` if greedy did not, then to meet it
+    ``refine`` the greedy set is then improved by exchanges (``_exchange``, ``EXCHANGE_BUDGET``):
+    to reach the target within ``max_poses`` if greedy did not, then to meet it
     with fewer poses (each smaller size starts from the greedy prefix).
     """
     if criterion not in CRITERIA:
@@ -367,8 +378,8 @@ def select_greedy(pool: CandidatePool, targets: np.ndarray, max_poses: int,
         met = _meets(obs, judged, targets)
         if stop_at_target and met and len(chosen) >= min_poses:
             break
-    if refine_s > 0 and stop_at_target and use:
-        deadline = time.monotonic() + refine_s
+    if refine and stop_at_target and use:
+        budget = [EXCHANGE_BUDGET]
         A0 = np.eye(r) * (1e-6 / max(K, 1))
         bs = back * tscale[:, None]
         # exchange within a short list: the poses that add most to the greedy total (D gain)
@@ -379,7 +390,7 @@ def select_greedy(pool: CandidatePool, targets: np.ndarray, max_poses: int,
 
         def exchange(S):
             return [int(short[i]) for i in _exchange(Hs, A0, [where[k] for k in S], bs,
-                                                     deadline)]
+                                                     budget)]
 
         def check(S):
             o = analyse(H[S].sum(axis=0), problem)
@@ -390,7 +401,7 @@ def select_greedy(pool: CandidatePool, targets: np.ndarray, max_poses: int,
             if m:
                 chosen, obs, met = S, o, m
         n = len(chosen) - 1
-        while met and n >= max(min_poses, 1) and time.monotonic() < deadline:
+        while met and n >= max(min_poses, 1) and budget[0] > 0:
             S = exchange(chosen[:n])
             o, m = check(S)
             if not m:
@@ -407,7 +418,7 @@ def _worst_variance(M: np.ndarray, back: np.ndarray) -> np.ndarray:
 
 
 def _exchange(Hr: np.ndarray, A0: np.ndarray, S: list[int], back: np.ndarray,
-              deadline: float, max_passes: int = 3) -> list[int]:
+              budget: list[int], max_passes: int = 3) -> list[int]:
     """Fedorov-style exchange: swap members of ``S`` for pool poses while the worst
     target-scaled variance of the sensor pose drops (up to ``max_passes`` sweeps)."""
     S = list(S)
@@ -416,8 +427,9 @@ def _exchange(Hr: np.ndarray, A0: np.ndarray, S: list[int], back: np.ndarray,
     for _ in range(max_passes):
         improved = False
         for pos in range(len(S)):
-            if time.monotonic() > deadline:
+            if budget[0] <= 0:
                 return S
+            budget[0] -= 1
             base = A - Hr[S[pos]]
             vals = _worst_variance(base[None] + Hr, back)
             vals[S] = np.inf
@@ -446,7 +458,7 @@ def _order(q_home: np.ndarray, q: np.ndarray) -> list[int]:
 def plan(cell: CellConfig, *, T_base_flange_home: Optional[Pose] = None, q_home=None,
          n_candidates: Optional[int] = None, max_poses: Optional[int] = None,
          criterion: str = "D", min_poses: int = 6, seed: Optional[int] = None,
-         refine_s: float = REFINE_S) -> Plan:
+         refine: bool = True) -> Plan:
     """A checked, optimally designed plan for ``cell`` (see the module doc).
 
     Raises ``PlanError`` (unknown robot model, a home that cannot see the reference, too few
@@ -463,7 +475,7 @@ def plan(cell: CellConfig, *, T_base_flange_home: Optional[Pose] = None, q_home=
                         f"passed the checks, {need} needed (rejected - {why or 'none'}); "
                         f"widen limits.workspace or reduce plan.tilt_deg / roll_deg / standoff_m")
     chosen, obs, met = select_greedy(pool, _targets(cell), n_max, criterion,
-                                     min_poses=need, refine_s=refine_s)
+                                     min_poses=need, refine=refine)
     order = _order(pool.home.q, pool.q[chosen])
     poses = [PlannedPose(i, Pose.from_matrix(pool.T_base_flange[chosen[k]]),
                          pool.q[chosen[k]].copy()) for i, k in enumerate(order)]

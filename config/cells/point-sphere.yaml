@@ -31,6 +31,8 @@ plan:
   tilt_deg: 35.0
   roll_deg: 90.0
   standoff_m: 0.03
+  target_std_mm: 0.08          # one beam, one number per pose: a looser goal than a stripe's
+  target_std_deg: 0.03
 simulation:
   seed: 2
   sensor_pose: [0.0425, -0.0018, 0.0716, 0.026, -0.017, 0.01]

@@ -91,9 +91,9 @@ def main() -> None:
     print(f"pool (seed 0): {len(pool.q)} of {pool.generated} candidates pass the checks")
     designed = {}
     for crit in planning.CRITERIA:
-        for refine in (0.0, planning.REFINE_S):
+        for refine in (False, True):
             chosen, obs, met = planning.select_greedy(pool, targets, 60, crit, min_poses=1,
-                                                      refine_s=refine)
+                                                      refine=refine)
             label = "greedy + exchange" if refine else "greedy only"
             if refine:
                 designed[crit] = len(chosen) if met else None
