@@ -57,6 +57,8 @@ DASHBOARD_SAFETY = {"normal": "NORMAL", "protective_stop": "PROTECTIVE_STOP",
                     "emergency_stop": "ROBOT_EMERGENCY_STOP"}
 ROBOT_MODE_RUNNING, ROBOT_MODE_IDLE = 7, 5
 DEFAULT_DOWN_S = {"drop": 1.0, "data_stop": 3.0}
+_OUT_INT_KEYS = [f"output_int_register_{i}" for i in range(48)]
+_OUT_DOUBLE_KEYS = [f"output_double_register_{i}" for i in range(48)]
 PROGRAM_STOP_DECEL = 4.0  # rad/s^2
 
 
@@ -110,8 +112,9 @@ class Controller:
                           actual_robot_current=0.5, actual_joint_voltage=[48.0] * 6,
                           speed_scaling=1.0, target_speed_fraction=1.0,
                           actual_tool_accelerometer=[0.0, 0.0, 9.81])
-        self._fk_cache: tuple[bytes, Pose] | None = None
+        self._fk_cache: tuple[bytes, tuple] | None = None
         self._last_tcp_pose: np.ndarray | None = None
+        self._last_dt = self.tick_s * self.speedup
         if world is not None:
             world.settle(self.arm.flange())
 
@@ -247,9 +250,11 @@ class Controller:
                 self.on_data_stop(down_s)
 
     # time ---------------------------------------------------------------------------------------
-    def tick(self) -> None:
+    def tick(self, n_ticks: int = 1) -> None:
+        """Advance ``n_ticks`` controller periods of simulated time (``tick_s * speedup``)."""
         with self.lock:
-            dt = self.tick_s * self.speedup
+            dt = self.tick_s * self.speedup * n_ticks
+            self._last_dt = dt
             self.sim_time += dt
             arm = self.arm
             kind = arm.move_kind
@@ -269,19 +274,22 @@ class Controller:
                 self.script.step()
 
     # outputs ------------------------------------------------------------------------------------
-    def _flange(self) -> Pose:
-        key = self.arm.q.tobytes()
+    def _poses(self) -> tuple[np.ndarray, list]:
+        """``(actual TCP pose, TCP offset)`` as UR poses, recomputed only when q or TCP change
+        (the rotation-vector conversion is the costly part of a tick)."""
+        key = self.arm.q.tobytes() + self.tcp.R.tobytes() + self.tcp.t.tobytes()
         if self._fk_cache is None or self._fk_cache[0] != key:
-            self._fk_cache = (key, self.arm.flange())
+            tcp_pose = (self.arm.flange() @ self.tcp).as_ur()
+            self._fk_cache = (key, (tcp_pose, self.tcp.as_ur().tolist()))
         return self._fk_cache[1]
 
     def outputs(self) -> dict:
         """Every RTDE output variable by name, for this tick."""
         with self.lock:
             arm = self.arm
-            tcp_pose = (self._flange() @ self.tcp).as_ur()
+            tcp_pose, tcp_offset = self._poses()
             if arm.moving and self._last_tcp_pose is not None:
-                tcp_speed = ((tcp_pose - self._last_tcp_pose) / (self.tick_s * self.speedup)).tolist()
+                tcp_speed = ((tcp_pose - self._last_tcp_pose) / self._last_dt).tolist()
             else:
                 tcp_speed = [0.0] * 6
             self._last_tcp_pose = tcp_pose
@@ -297,12 +305,11 @@ class Controller:
                 safety_status_bits=SAFETY_BITS[self.safety],
                 runtime_state=self.runtime_state,
                 robot_status_bits=1 | (2 if running else 0),
-                tcp_offset=self.tcp.as_ur().tolist(),
+                tcp_offset=tcp_offset,
                 actual_execution_time=0.1,
             )
-            for i in range(48):
-                out[f"output_int_register_{i}"] = self.out_int[i]
-                out[f"output_double_register_{i}"] = self.out_double[i]
+            out.update(zip(_OUT_INT_KEYS, self.out_int))
+            out.update(zip(_OUT_DOUBLE_KEYS, self.out_double))
             return out
 
     def truth(self) -> dict:

@@ -62,19 +62,23 @@ class Emulator:
                 raise OSError(f"cannot listen on {self.host}:{s.port}: {e.strerror or e}") from None
 
     def run(self) -> None:
-        """Tick until ``stop()``: sleep to each tick's deadline, never busy-poll."""
+        """Tick until ``stop()``: sleep to each tick's deadline, never busy-poll. A tick that
+        comes late (a loaded machine) advances the clock by the whole ticks missed (at most
+        25), so simulated time keeps pace with wall time; one packet goes out per tick."""
         tick_s = self.ctl.tick_s
         next_t = time.monotonic()
         n = 0
         while not self._stop.is_set():
-            self.ctl.tick()
+            now = time.monotonic()
+            missed = min(int((now - next_t) / tick_s), 24) if now > next_t else 0
+            self.ctl.tick(1 + missed)
             self.rtde.broadcast(n)
             n += 1
-            next_t += tick_s
+            next_t += tick_s * (1 + missed)
             delay = next_t - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
-            elif delay < -10 * tick_s:  # fell far behind (machine busy): do not burst
+            elif delay < -25 * tick_s:  # fell far behind: do not try to catch up
                 next_t = time.monotonic()
 
     def stop(self) -> None:
