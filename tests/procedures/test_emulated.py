@@ -134,3 +134,30 @@ def test_failing_devices_stop_the_run_before_any_motion(tmp_path, capsys):
         after = cell.control.truth()
         assert after["q"] == before["q"] and not after["moving"]
         assert not (tmp_path / "run" / "calibration.jsonl").exists()
+
+
+def test_protective_stop_mid_run_is_reported_and_the_run_resumes(tmp_path):
+    with emulated_cell(tmp_path, speedup=20.0) as cell:
+        ds = tmp_path / "run" / "calibration.jsonl"
+        proc = _calibrate_process(cell.path, tmp_path / "run")
+        try:
+            _wait(lambda: ds.exists() and len(ds.read_text().splitlines()) >= 1 + 3, 60,
+                  "3 recorded poses")
+            cell.control.fault("protective_stop", at=0.5)      # during the next move
+            rc = proc.wait(30)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        err = proc.stderr.read().strip()
+        assert rc == 2, err
+        # the cellcal message is one line (ur_rtde's C++ may print its own lines before it)
+        last = err.splitlines()[-1]
+        assert last.startswith("cellcal calibrate: ") and "protective stop" in last
+        assert "Traceback" not in err
+        recorded = len(ds.read_text().splitlines()) - 1
+        assert 3 <= recorded < 20
+        assert cell.control.truth()["safety"] != "normal" and not cell.control.truth()["moving"]
+        cell.control.clear()                                   # the operator clears the stop
+        assert main(["calibrate", "--config", str(cell.path), "--yes", "--resume", str(ds)]) == 0
+        ids = [json.loads(s)["id"] for s in ds.read_text().splitlines()[1:]]
+        assert sorted(ids) == list(range(len(ids))) and len(ids) == len(set(ids))
