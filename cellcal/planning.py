@@ -216,8 +216,8 @@ def per_pose_information(problem: Problem, state: State, mount: str, T_bf: np.nd
     """(K, P, P) information of K poses (free parameters), the solver's residual model."""
     K = len(T_bf)
     T_a = T_bf if mount == "flange" else np.linalg.inv(T_bf)
-    batch = Batch(T_a[:, :3, :3].copy(), T_a[:, :3, 3].copy(), p_s, mask,
-                  np.arange(K), mount)
+    batch = Batch(A_R=T_a[:, :3, :3].copy(), A_t=T_a[:, :3, 3].copy(), p_s=p_s, mask=mask,
+                  pose_index=np.arange(K), mount=mount)
     _, J, G = evaluate(problem, batch, state)
     if J.shape[-1] != problem.n_params:          # a Jacobian over all parameters
         J = J[..., problem.free]

@@ -161,3 +161,23 @@ def test_singularity_threshold_rejects(cells_dir):
     pool = planning.build_pool(cell, n_candidates=300)
     assert pool.rejected["singularity"] > 0
     assert np.all(UrArm("UR5e").manipulability_batch(pool.q) >= 0.27)
+
+
+def test_cloud_sensor_and_e_criterion(cells_dir):
+    cell = _cell(cells_dir, "stripe-plane")
+    cloud = cell.model_copy(update={"sensor": cell.sensor.model_copy(
+        update={"kind": "cloud", "points": 36, "fov_deg": 40.0})})
+    p = planning.plan(cloud, n_candidates=400, criterion="E")
+    assert p.criterion == "E" and p.target_met and not p.unobservable
+    assert 6 <= len(p.poses) <= cell.plan.poses
+
+
+def test_home_flange_given_as_a_pose_and_unreachable(cells_dir):
+    cell = _cell(cells_dir, "stripe-plane")
+    T = UrArm("UR5e").fk(cell.home.q)
+    home = cell.home.model_copy(update={"q": None, "flange": list(T.as_ur())})
+    p = planning.plan(cell.model_copy(update={"home": home}), n_candidates=300)
+    assert np.allclose(p.home.q, cell.home.q, atol=1e-6)
+    far = cell.home.model_copy(update={"q": None, "flange": [2.0, 0, 0.5, 0, 3.14, 0]})
+    with pytest.raises(PlanError, match="home: the UR5e cannot reach"):
+        planning.plan(cell.model_copy(update={"home": far}))
