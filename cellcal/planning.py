@@ -336,7 +336,7 @@ def select_greedy(pool: CandidatePool, targets: np.ndarray, max_poses: int,
     ``targets`` (6,): one-sigma goals, m then rad, for the sensor pose components. With
     ``refine`` the greedy set is then improved by exchanges (``_exchange``, ``EXCHANGE_BUDGET``):
     to reach the target within ``max_poses`` if greedy did not, then to meet it
-    with fewer poses (each smaller size starts from the greedy prefix).
+    with fewer poses (drop the least useful pose, exchange, check; repeat).
     """
     if criterion not in CRITERIA:
         raise ValueError(f"criterion is one of {', '.join(CRITERIA)}, got {criterion!r}")
@@ -400,15 +400,22 @@ def select_greedy(pool: CandidatePool, targets: np.ndarray, max_poses: int,
             o, m = check(S)
             if m:
                 chosen, obs, met = S, o, m
-        n = len(chosen) - 1
-        while met and n >= max(min_poses, 1) and budget[0] > 0:
-            S = exchange(chosen[:n])
+        while met and len(chosen) > max(min_poses, 1) and budget[0] > 0:
+            S = exchange(_drop_least_useful(Hr, A0, chosen, bs))
             o, m = check(S)
             if not m:
                 break
             chosen, obs, met = S, o, m
-            n -= 1
     return chosen, obs, met
+
+
+def _drop_least_useful(Hr: np.ndarray, A0: np.ndarray, S: list[int], back: np.ndarray,
+                       ) -> list[int]:
+    """``S`` without the pose whose removal raises the worst scaled variance least."""
+    total = A0 + Hr[S].sum(axis=0)
+    vals = _worst_variance(total[None] - Hr[S], back)
+    drop = int(np.argmin(vals))
+    return [k for i, k in enumerate(S) if i != drop]
 
 
 def _worst_variance(M: np.ndarray, back: np.ndarray) -> np.ndarray:
