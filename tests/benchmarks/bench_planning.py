@@ -131,7 +131,7 @@ def main() -> None:
             ratio.append(std / pred_std)
     z = np.abs(np.array(z))
     sim = cell.simulation
-    print(f"simulate + solve, {args.solves} datasets of the designed {d}-pose plan (seeded; "
+    print(f"simulate + solve, {args.solves} datasets of the designed {len(pred.poses)}-pose plan (seeded; "
           f"spike rate {sim.spike_rate:g}, dropout rate {sim.dropout_rate:g}, "
           f"quantum {sim.quantum_m * 1e6:g} um):")
     print(f"  components within 1 sigma: {np.mean(z <= 1) * 100:.0f} % (Gaussian: 68 %), "
