@@ -7,7 +7,7 @@
    tool frame with the emulator's truth.
 3. Verify with the stored frame (must pass).
 4. Swap the sensor: the emulated sensor moves by a few millimetres and a fraction of a degree.
-5. Verify again (must fail), recalibrate (must recover the new truth).
+5. Verify again (must fail), recalibrate (must recover the new truth), verify (must pass).
 
 Errors against the truth: ``error_mm`` the distance between the positions, ``error_deg`` the
 rotation angle between the orientations (for a point sensor only the beam direction counts).
@@ -159,11 +159,15 @@ def run_demo(out_dir: Optional[str] = None, json_out: bool = False, speedup: flo
                                           out_dir=str(out / "recalibration")), ui)
         e2 = tool_error(cal2.result.sensor_pose, truth2, cell.sensor.kind)
         _show_error(ui, "recalibration", cal2.result.sensor_pose, truth2, e2)
+
+        ui.print("[bold]6. verify[/bold] with the recalibrated tool frame")
+        v3 = verify(str(cell_path), ui, out_dir=str(out / "verify-after-recalibration"))
     finally:
         if ur is not None:
             ur.stop()
         sensor_emu.stop()
-    ok = (cal.exit_code == 0 and v1.passed and not v2.passed and cal2.exit_code == 0)
+    ok = (cal.exit_code == 0 and v1.passed and not v2.passed and cal2.exit_code == 0
+          and v3.passed)
     summary = {"calibration": {"error_mm": e1[0], "error_deg": e1[1]},
                "verify_before_swap": {"pass": bool(v1.passed)},
                "verify_after_swap": {"pass": bool(v2.passed)},

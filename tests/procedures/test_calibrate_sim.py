@@ -281,3 +281,36 @@ def test_verify_dry_run_of_a_hardware_cell(tmp_path, capsys):
     obj = json.loads(capsys.readouterr().out.strip())
     assert rc == 0 and obj["pass"] is True
     assert (tmp_path / "v" / "verify-report.html").exists()
+
+
+class _CountingRobot:
+    """A simulated robot that counts stops and can fail its n-th move."""
+
+    def __init__(self, inner, fail_move: int):
+        self.inner, self.fail_move, self.stops, self.moves = inner, fail_move, 0, 0
+        self.name = inner.name
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+    def move_j(self, q, v, a):
+        self.moves += 1
+        if self.moves == self.fail_move:
+            raise KeyboardInterrupt
+        return self.inner.move_j(q, v, a)
+
+    def stop(self):
+        self.stops += 1
+        self.inner.stop()
+
+
+def test_engine_stops_the_robot_on_interrupt_and_keeps_finished_poses(tmp_path):
+    cell = make_cell(tmp_path)
+    dev = _sim(cell)
+    dev.robot = _CountingRobot(dev.robot, fail_move=1 + 4)    # home, 3 poses, then Ctrl-C
+    with pytest.raises(KeyboardInterrupt):
+        calibrate(CalibrateOptions(str(cell), yes=True, out_dir=str(tmp_path / "r")),
+                  Ui(yes=True), devices=dev)
+    assert dev.robot.stops == 1
+    lines = (tmp_path / "r" / "calibration.jsonl").read_text().splitlines()
+    assert [json.loads(s)["id"] for s in lines[1:]] == [0, 1, 2]
