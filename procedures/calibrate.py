@@ -60,6 +60,13 @@ class CalibrationOutcome:
     written_back: bool = False
 
 
+def require_new(ds_path: Path) -> None:
+    """A run never overwrites a dataset: refuse a folder that has one already."""
+    if ds_path.exists():
+        raise ConfigError(str(ds_path), None, "a dataset is there already: choose another "
+                                              "--out folder, or continue it with --resume")
+
+
 def default_out_dir(cell: CellConfig, kind: str) -> Path:
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
     return Path("runs") / f"{stamp}-{kind}-{cell.name}".replace(" ", "_")
@@ -146,6 +153,7 @@ def calibrate(opts: CalibrateOptions, ui: Ui, devices: Optional[Devices] = None
     else:
         out_dir = Path(opts.out_dir) if opts.out_dir else default_out_dir(cell, "calibrate")
         ds_path = out_dir / "calibration.jsonl"
+        require_new(ds_path)
         plan = None
     if opts.dry_run:
         ui.print("[bold]dry run[/bold]: the cell's robot and sensor are replaced by simulated ones")

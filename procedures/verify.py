@@ -25,7 +25,7 @@ from cellcal.geometry import Pose
 from cellcal.references import reference_from_dict
 from cellcal.procedures import plans
 from cellcal.procedures.calibrate import (default_out_dir, engine_for, make_header,
-                                          report_for, run_procedure)
+                                          report_for, require_new, run_procedure)
 from cellcal.procedures.drivers_factory import Devices, check_devices, open_devices
 from cellcal.procedures.present import mm, rows_table
 from cellcal.procedures.ui import Ui
@@ -87,6 +87,7 @@ def verify(config: str, ui: Ui, dry_run: bool = False, out_dir: Optional[str] = 
     reference = reference_from_dict(ref_cfg.model_dump())
     folder = Path(out_dir) if out_dir else default_out_dir(cell, "verify")
     ds_path = folder / "verify.jsonl"
+    require_new(ds_path)
     if dry_run:
         ui.print("[bold]dry run[/bold]: the cell's robot and sensor are replaced by simulated ones")
     dev = devices or open_devices(cell, dry_run, realtime)

@@ -314,3 +314,15 @@ def test_engine_stops_the_robot_on_interrupt_and_keeps_finished_poses(tmp_path):
     assert dev.robot.stops == 1
     lines = (tmp_path / "r" / "calibration.jsonl").read_text().splitlines()
     assert [json.loads(s)["id"] for s in lines[1:]] == [0, 1, 2]
+
+
+def test_a_run_never_overwrites_a_dataset(tmp_path, capsys):
+    cell = make_cell(tmp_path)
+    out = str(tmp_path / "r")
+    assert main(["calibrate", "--config", str(cell), "--yes", "--dry-run", "--out", out]) == 0
+    before = (tmp_path / "r" / "calibration.jsonl").read_text()
+    capsys.readouterr()
+    assert main(["calibrate", "--config", str(cell), "--yes", "--dry-run", "--out", out]) == 2
+    err = capsys.readouterr().err
+    assert "calibration.jsonl" in err and "--resume" in err
+    assert (tmp_path / "r" / "calibration.jsonl").read_text() == before
