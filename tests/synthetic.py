@@ -84,7 +84,8 @@ def make_dataset(kind="stripe", reference="plane", mount="flange", n_poses=20, n
             n = R_tilt.apply(up)
             aim = ref_true.center + ref_true.radius * n
         # view direction: against the surface normal, tilted by up to tilt_deg again
-        extra = np.radians(rng.uniform(0, tilt_deg)) * (not fixed_orientation)
+        # a view direction uniformly distributed in the cone of half-angle tilt_deg
+        extra = np.arccos(rng.uniform(np.cos(np.radians(tilt_deg)), 1.0)) * (not fixed_orientation)
         e_axis = np.cross(n, rng.normal(size=3))
         e_axis /= np.linalg.norm(e_axis)
         z = -Rotation.from_rotvec(extra * e_axis).apply(n)

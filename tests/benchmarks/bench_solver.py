@@ -30,7 +30,7 @@ from cellcal.geometry import Pose  # noqa: E402
 from cellcal.noise import NoiseModel  # noqa: E402
 from cellcal.solver import solve  # noqa: E402
 
-PAPER_NOISE = NoiseModel(1e-5, 3e-5, 2e-5)
+PAPER_NOISE = NoiseModel(1e-5, 3e-5, 0.0)      # the paper: robot 0.03 mm, sensor 0.01 mm
 TABLE1 = np.array([-6.983, -3.958, -2.433, 3.537, 0.936, 3.600])   # mm, deg
 
 
@@ -106,13 +106,17 @@ def noise_models(n=100):
         ols = solve(ds, noise=NoiseModel(max(sigma, 1e-7), 0.0, 0.0))
         for name, res in (("ols", ols), ("gls", solve(ds))):
             e, std = z_of(ds, res)
-            errs[name].append([np.linalg.norm(e[:3]), np.linalg.norm(e[3:])])
+            errs[name].append(np.abs(e))
             zs[name].append(e / std)
     for name, label in (("ols", "plain per-point LS"), ("gls", "per-pose noise (GLS)")):
-        med = np.median(np.array(errs[name]), axis=0)
+        e = np.array(errs[name])
+        norm = np.median(np.linalg.norm(e[:, :3], axis=1)), np.median(np.linalg.norm(e[:, 3:], axis=1))
+        comp = np.median(e, axis=0)
         rz = np.sqrt(np.nanmean(np.array(zs[name]) ** 2, axis=0))
-        print(f"  {label:22s} median error {med[0] * 1e3:.4f} mm / {np.degrees(med[1]):.4f} deg; "
-              f"rms(error/std) per component {np.array2string(rz, precision=2)}")
+        print(f"  {label:22s} median error: norm {norm[0] * 1e3:.4f} mm / {np.degrees(norm[1]):.4f} "
+              f"deg; per component {np.array2string(comp[:3] * 1e3, precision=4)} mm "
+              f"{np.array2string(np.degrees(comp[3:]), precision=4)} deg")
+        print(f"  {'':22s} rms(error/std) per component {np.array2string(rz, precision=2)}")
     print("  (targets: GLS <= 0.115 mm / 0.018 deg; rms(error/std) within 0.7-1.3)")
     print()
 
