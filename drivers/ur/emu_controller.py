@@ -251,25 +251,29 @@ class Controller:
 
     # time ---------------------------------------------------------------------------------------
     def tick(self, n_ticks: int = 1) -> None:
-        """Advance ``n_ticks`` controller periods of simulated time (``tick_s * speedup``)."""
+        """Advance ``n_ticks`` controller periods of simulated time (``tick_s * speedup``),
+        moving the arm one period at a time so that late ticks do not jump over a fault."""
         with self.lock:
-            dt = self.tick_s * self.speedup * n_ticks
-            self._last_dt = dt
-            self.sim_time += dt
+            dt = self.tick_s * self.speedup
+            self._last_dt = dt * n_ticks
             arm = self.arm
-            kind = arm.move_kind
-            finished = arm.step(dt)
-            if finished:
-                if self.script is not None:
-                    self.script.move_finished()
-                if self.world is not None:
-                    self.world.settle(arm.flange())
-            if arm.moving and kind in ("movej", "movel") and self.faults:
-                frac = arm.fraction
-                for f in list(self.faults):
-                    if f.kind != "stall" and f.at is not None and frac >= f.at:
-                        self.faults.remove(f)
-                        self.fire_fault(f.kind, f.down_s)
+            for i in range(n_ticks):
+                self.sim_time += dt
+                kind = arm.move_kind
+                if kind is None:                       # at rest: the other periods at once
+                    self.sim_time += dt * (n_ticks - 1 - i)
+                    break
+                if arm.step(dt):
+                    if self.script is not None:
+                        self.script.move_finished()
+                    if self.world is not None:
+                        self.world.settle(arm.flange())
+                if arm.moving and kind in ("movej", "movel") and self.faults:
+                    frac = arm.fraction
+                    for f in list(self.faults):
+                        if f.kind != "stall" and f.at is not None and frac >= f.at:
+                            self.faults.remove(f)
+                            self.fire_fault(f.kind, f.down_s)
             if self.script is not None and self.runtime_state == PLAYING:
                 self.script.step()
 

@@ -84,6 +84,7 @@ class UrRobot:
         self._last_move = "l"
         self._retired: list = []
         self._lost = False
+        self._has_remote = True
 
     # connection ---------------------------------------------------------------------------
     def connect(self) -> RobotInfo:
@@ -109,7 +110,9 @@ class UrRobot:
             raise ConnectionLost(self.name, f"dashboard of {self.host} failed: {e}") from None
         self.info = RobotInfo(model=model, serial=serial, version=".".join(map(str, version)))
         self.name = f"{model} at {self.host}"
-        self._check_dashboard(need_remote=True)
+        # remote control exists (and is reported) from PolyScope 5.6 on; CB3 has none
+        self._has_remote = version[0] > 5 or (version[0] == 5 and version[1] > 5)
+        self._check_dashboard(need_remote=self._has_remote)
         self._open_rtde()
         return self.info
 
@@ -263,8 +266,21 @@ class UrRobot:
             self._dash.connect(1500)
         return self._dash
 
+    def _ready_to_move(self) -> None:
+        """Checks before a move; a link lost while idle gets one reconnect (safe: nothing
+        moves)."""
+        try:
+            self._check_can_move()
+        except ConnectionLost as e:
+            log.warning("%s; reconnecting once (the robot is idle)", e)
+            if not self._reconnect():
+                raise
+            self._check_can_move()
+
     def _check_can_move(self) -> None:
         state = self._state()
+        if self._ctl is None or not self._ctl.isConnected():
+            raise ConnectionLost(self.name, f"RTDE control link to {self.host}:30004 lost")
         if state.safety in st.SAFETY_ADVICE:
             raise RobotFault(self.name, st.SAFETY_ADVICE[state.safety])
         runtime = self._rcv.getRuntimeState()
@@ -274,7 +290,7 @@ class UrRobot:
                                         "was stopped on the pendant or by another client; "
                                         "reconnect to upload it again")
         if self._dash is not None:
-            self._check_dashboard(need_remote=True)
+            self._check_dashboard(need_remote=self._has_remote)
 
     # motion ---------------------------------------------------------------------------------
     def _cap(self, v: float, a: float, joint: bool) -> tuple[float, float]:
@@ -303,7 +319,7 @@ class UrRobot:
         """Linear move of the flange to ``T_base_flange`` (m); returns the settled state."""
         v, a = self._cap(speed_m_s, accel_m_s2, joint=False)
         self._check_workspace(T_base_flange)
-        self._check_can_move()
+        self._ready_to_move()
         start = self._state().T_base_flange
         dist, ang = start.distance_to(T_base_flange)
         duration = _trapezoid_s(dist + 0.1 * ang, v, a)
@@ -322,7 +338,7 @@ class UrRobot:
         if not np.all(np.isfinite(q)):
             raise DeviceError(self.name, f"joint target {q.tolist()} is not finite")
         v, a = self._cap(speed_rad_s, accel_rad_s2, joint=True)
-        self._check_can_move()
+        self._ready_to_move()
         duration = _trapezoid_s(float(np.max(np.abs(q - self._state().q))), v, a)
         self._last_move = "j"
 
@@ -416,7 +432,7 @@ class UrRobot:
             stale = False
         except Exception:
             pass
-        if not stale and self._ctl is not None:
+        if not stale and self._ctl is not None and self._ctl.isConnected():
             try:
                 if self._last_move == "j":
                     ok = self._ctl.stopJ(STOPJ_DECEL_RAD_S2, False)

@@ -126,4 +126,5 @@ def test_ctrl_c_during_a_move_stops_the_robot(emulator, control, robot):
     timer.cancel()
     truth = _wait_still(control, 0.5)
     assert _part_way(truth, start, target)
+    time.sleep(0.05)                                # a few packets after the arm came to rest
     np.testing.assert_allclose(robot.read_state().q, truth["q"], atol=1e-12)

@@ -1,0 +1,64 @@
+"""A CB3 (PolyScope 3.x) emulator at 125 Hz with a fault armed on its command line, and the
+``cellcal emulate ur`` command itself."""
+
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import rtde_receive
+
+from cellcal.errors import RobotFault
+
+from conftest import SPEEDUP, make_robot, start_emulator
+
+
+def test_cb3_streams_at_125_hz_and_a_command_line_fault_fires():
+    host = "127.0.43.1"
+    emu = start_emulator(host, extra_args=["--version", "3.15.0.106"],
+                         faults=["protective_stop@0.5"])
+    try:
+        robot = make_robot(host)
+        try:
+            assert robot.info.version == "3.15.0.106" and robot.info.model == "UR5"
+            rcv = robot._rcv
+            stamps = []
+            t_end = time.monotonic() + 0.3
+            while time.monotonic() < t_end:
+                ts = rcv.getTimestamp()
+                if not stamps or ts != stamps[-1]:
+                    stamps.append(ts)
+                time.sleep(0.0005)
+            assert np.median(np.diff(stamps)) / SPEEDUP == pytest.approx(0.008, rel=1e-6)
+            start = robot.read_state().T_base_flange
+            with pytest.raises(RobotFault, match="protective stop"):
+                robot.move_l(start @ type(start).from_ur([0, 0, 0.05, 0, 0, 0]), 0.1, 0.5)
+        finally:
+            robot.close()
+    finally:
+        emu.stop()
+
+
+def test_cellcal_emulate_ur_says_where_it_listens():
+    host = "127.0.43.2"
+    proc = subprocess.Popen([sys.executable, "-m", "cellcal.procedures.cli", "emulate", "ur",
+                             "--host", host, "--speedup", "5"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        line = proc.stdout.readline()
+        assert f"listening on {host}: RTDE 30004, dashboard 29999, script 30003" in line
+        rcv = rtde_receive.RTDEReceiveInterface(host)
+        assert rcv.isConnected() and len(rcv.getActualQ()) == 6
+        rcv.disconnect()
+    finally:
+        proc.terminate()
+        assert proc.wait(5) == 0
+
+
+def test_cellcal_emulate_ur_on_an_address_it_cannot_bind():
+    out = subprocess.run([sys.executable, "-m", "cellcal.procedures.cli", "emulate", "ur",
+                          "--host", "10.254.254.254"], capture_output=True, text=True, timeout=30)
+    assert out.returncode == 2
+    err = out.stderr.strip().splitlines()
+    assert len(err) == 1 and "cannot listen on 10.254.254.254:30004" in err[0]
