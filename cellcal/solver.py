@@ -60,6 +60,7 @@ def _lm(problem: Problem, batch: Batch, state: State, noise: NoiseModel, estimat
     switch when ``estimate``. Returns (state, noise, history, iterations, converged)."""
     free = problem.free
     P = problem.n_params
+    lengths = characteristic_lengths(problem, batch, state)
     lam = 1e-4
     loss = "huber"
     history: list[float] = []
@@ -71,7 +72,10 @@ def _lm(problem: Problem, batch: Batch, state: State, noise: NoiseModel, estimat
         d = gls.dinv(batch.mask, _weights(lin, batch, noise, loss), noise)
         ne = gls.normal_equations(lin.grams(d), P, noise)
         history.append(ne.cost)
-        obs = analyse(ne.H, problem)
+        # what the data cannot determine is judged on unit weights (not on a far start's
+        # down-weighted points) and held still while the rest is solved
+        unit = gls.normal_equations(lin.grams(gls.dinv(batch.mask, batch.mask, noise)), P, noise)
+        obs = analyse(unit.H, problem, lengths, STD_LIMIT_M)
         accepted = False
         for _ in range(12):
             dx = obs.damped_step(ne.H, ne.g, lam)
@@ -92,7 +96,8 @@ def _lm(problem: Problem, batch: Batch, state: State, noise: NoiseModel, estimat
             if estimate:
                 noise = _reestimate(problem, batch, linearize(problem, batch, state), noise)
             continue
-        if loss == "tukey" and ratio < step_tol:
+        stalled = accepted and ne.cost - c_t <= 1e-9 * max(ne.cost, 1e-30)
+        if loss == "tukey" and (ratio < step_tol or stalled):
             converged = True
             break
     return state, noise, history, it, converged
