@@ -27,12 +27,18 @@ from cellcal.geometry import Pose, so3_exp
 from cellcal.references import Plane, Reference, Sphere
 
 
+def cross3(a, b) -> np.ndarray:
+    """``cross(a, b)`` of two 3-vectors (numpy's general ``cross`` is slow for one pair)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
+
+
 def tangent_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Two unit vectors completing the unit ``n`` to a right-handed frame."""
     helper = np.array([1.0, 0, 0]) if abs(n[0]) < 0.9 else np.array([0, 1.0, 0])
-    b1 = np.cross(n, helper)
-    b1 /= np.linalg.norm(b1)
-    return b1, np.cross(n, b1)
+    b1 = cross3(n, helper)
+    b1 /= np.sqrt(b1 @ b1)
+    return b1, cross3(n, b1)
 
 
 @dataclass(frozen=True)
@@ -199,8 +205,8 @@ def evaluate(problem: Problem, batch: Batch, state: State, with_noise_jacobian: 
         J_all[..., 3:6] = _cross(batch.p_s, g_parent @ X.R)
         if plane:
             b1, b2 = tangent_basis(ref.normal)
-            J_all[..., 6] = p @ np.cross(b1, ref.normal)
-            J_all[..., 7] = p @ np.cross(b2, ref.normal)
+            J_all[..., 6] = p @ cross3(b1, ref.normal)
+            J_all[..., 7] = p @ cross3(b2, ref.normal)
             J_all[..., 8] = -1.0
         else:
             J_all[..., 6:9] = -grad

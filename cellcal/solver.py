@@ -61,6 +61,7 @@ def _lm(problem: Problem, batch: Batch, state: State, noise: NoiseModel, estimat
     free = problem.free
     P = problem.n_params
     lengths = characteristic_lengths(problem, batch, state)
+    obs = None
     lam = 1e-4
     loss = "huber"
     history: list[float] = []
@@ -73,9 +74,12 @@ def _lm(problem: Problem, batch: Batch, state: State, noise: NoiseModel, estimat
         ne = gls.normal_equations(lin.grams(d), P, noise)
         history.append(ne.cost)
         # what the data cannot determine is judged on unit weights (not on a far start's
-        # down-weighted points) and held still while the rest is solved
-        unit = gls.normal_equations(lin.grams(gls.dinv(batch.mask, batch.mask, noise)), P, noise)
-        obs = analyse(unit.H, problem, lengths, STD_LIMIT_M)
+        # down-weighted points) and held still while the rest is solved; it is judged again
+        # once the first, Huber stage is over
+        if obs is None:
+            unit = gls.normal_equations(lin.grams(gls.dinv(batch.mask, batch.mask, noise)), P,
+                                        noise)
+            obs = analyse(unit.H, problem, lengths, STD_LIMIT_M)
         accepted = False
         for _ in range(12):
             dx = obs.damped_step(ne.H, ne.g, lam)
@@ -92,7 +96,7 @@ def _lm(problem: Problem, batch: Batch, state: State, noise: NoiseModel, estimat
         # the step's length in one-sigma units (Mahalanobis): ~0 at the minimum
         ratio = float(np.sqrt(max(dx @ ne.H @ dx, 0.0))) if accepted else 0.0
         if loss == "huber" and ratio < switch_tol:
-            loss = "tukey"
+            loss, obs = "tukey", None
             if estimate:
                 noise = _reestimate(problem, batch, linearize(problem, batch, state), noise)
             continue
