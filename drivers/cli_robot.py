@@ -5,7 +5,10 @@ ur_rtde's control script, which replaces a program running on the robot, and sto
 exit), prints model, version, serial, safety state, the flange pose (UR pose in m and rad, and
 mm/deg), the joints and the active TCP. ``--json`` prints exactly
 ``{"flange": pose, "q": [6], "tcp": pose, "model": str, "version": str, "safety": str}``
-(m, rad). An unreachable robot is one line naming the address, exit status 2.
+(m, rad). When the control script may not run (protective or emergency stop, not in remote
+control) the active TCP and with it the flange pose are unknown: printed as such, ``null`` in
+JSON. An unreachable
+robot is one line naming the address, exit status 2.
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ import sys
 import numpy as np
 
 from cellcal.config import load_cell
+from cellcal.errors import RobotFault
 
 
 def register(subparsers) -> None:
@@ -42,23 +46,34 @@ def run_status(args) -> int:
         print("cellcal robot: give --host ADDRESS (or --cell CELL.yaml)", file=sys.stderr)
         return 2
     robot = UrRobot(host)
+    note = None
     try:
-        info = robot.connect()
-        state = robot.read_state()
+        try:
+            robot.connect()                   # the control link knows the active TCP
+        except RobotFault as e:               # stopped, not remote: show what can be read
+            note = str(e)
+            robot.close()
+            robot = UrRobot(host)
+            robot.connect(control=False)
+        st = robot.status()
     finally:
         robot.close()
-    flange = state.T_base_flange.as_ur()
-    tcp = state.T_flange_tcp.as_ur()
     if args.json:
-        print(json.dumps({"flange": flange.tolist(), "q": state.q.tolist(), "tcp": tcp.tolist(),
-                          "model": info.model, "version": info.version, "safety": state.safety}))
+        print(json.dumps({k: st[k] for k in ("flange", "q", "tcp", "model", "version", "safety")}))
         return 0
-    mm_deg = lambda p: np.concatenate([p[:3] * 1000.0, np.degrees(p[3:])])  # noqa: E731
-    print(f"{info.model} at {host}: PolyScope {info.version}, serial {info.serial}")
-    print(f"safety:  {state.safety}")
-    print(f"flange:  {_fmt(flange, 6)} (m, rad; UR pose, rotation vector)")
-    print(f"         {_fmt(mm_deg(flange), 3)} (mm, deg)")
-    print(f"joints:  {_fmt(np.degrees(state.q), 3)} deg")
-    print(f"TCP:     {_fmt(tcp, 6)} (m, rad)")
-    print(f"         {_fmt(mm_deg(tcp), 3)} (mm, deg)")
+    mm_deg = lambda p: np.concatenate([np.asarray(p[:3]) * 1000.0, np.degrees(p[3:])])  # noqa: E731
+    print(f"{st['model']} at {host}: PolyScope {st['version']}, serial {st['serial']}")
+    print(f"safety:  {st['safety']}   program: {st['program']}")
+    if note:
+        print(f"note:    {note}")
+    if st["flange"] is None:
+        print("flange:  unknown (the active TCP is read through the control script, which "
+              "cannot run now)")
+    else:
+        print(f"flange:  {_fmt(st['flange'], 6)} (m, rad; UR pose, rotation vector)")
+        print(f"         {_fmt(mm_deg(st['flange']), 3)} (mm, deg)")
+    print(f"joints:  {_fmt(np.degrees(st['q']), 3)} deg")
+    if st["tcp"] is not None:
+        print(f"TCP:     {_fmt(st['tcp'], 6)} (m, rad)")
+        print(f"         {_fmt(mm_deg(st['tcp']), 3)} (mm, deg)")
     return 0

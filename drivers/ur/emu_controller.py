@@ -136,8 +136,8 @@ class Controller:
     def load_program(self, name: str, text: str) -> None:
         """A program arrived on port 30003: replaces the running one and plays."""
         with self.lock:
-            if self.safety == "emergency_stop":
-                self._log(f"program '{name}' refused: emergency stop")
+            if self.safety != "normal":
+                self._log(f"program '{name}' refused: {self.safety}")
                 return
             if self.script is not None:
                 self.script.terminate()

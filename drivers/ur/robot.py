@@ -87,8 +87,11 @@ class UrRobot:
         self._has_remote = True
 
     # connection ---------------------------------------------------------------------------
-    def connect(self) -> RobotInfo:
-        """Dashboard checks (safety, remote), then RTDE receive and control; reads the TCP."""
+    def connect(self, control: bool = True) -> RobotInfo:
+        """Dashboard checks (safety, remote), then RTDE receive and control; reads the TCP.
+
+        ``control=False``: dashboard and RTDE receive only, no checks (nothing is uploaded,
+        nothing can move; ``status()`` works, the active TCP is unknown)."""
         import dashboard_client
         self._dash = dashboard_client.DashboardClient(self.host)
         try:
@@ -112,12 +115,33 @@ class UrRobot:
         self.name = f"{model} at {self.host}"
         # remote control exists (and is reported) from PolyScope 5.6 on; CB3 has none
         self._has_remote = version[0] > 5 or (version[0] == 5 and version[1] > 5)
+        if not control:
+            self._open_receive()
+            return self.info
         self._check_dashboard(need_remote=self._has_remote)
         self._open_rtde()
         return self.info
 
-    def _open_rtde(self) -> None:
-        import rtde_control
+    def status(self) -> dict:
+        """``{"flange", "q", "tcp", "model", "version", "serial", "safety", "program"}`` (m, rad;
+        UR poses). ``flange`` and ``tcp`` are None when the control link (which knows the
+        active TCP) is not open."""
+        self._fresh()
+        rcv = self._rcv
+        q, tcp_pose = rcv.getActualQ(), rcv.getActualTCPPose()
+        if len(q) != 6 or len(tcp_pose) != 6:
+            raise ConnectionLost(self.name, f"RTDE link to {self.host}:30004 gives no data")
+        known = self._ctl is not None
+        T_base_flange = Pose.from_ur(tcp_pose) @ self.T_flange_tcp.inverse()
+        runtime = rcv.getRuntimeState()
+        return {"flange": T_base_flange.as_ur().tolist() if known else None, "q": list(q),
+                "tcp": self.T_flange_tcp.as_ur().tolist() if known else None,
+                "model": self.info.model, "version": self.info.version,
+                "serial": self.info.serial,
+                "safety": st.safety_word(rcv.getSafetyStatusBits()),
+                "program": st.RUNTIME_WORDS.get(runtime, str(runtime))}
+
+    def _open_receive(self) -> None:
         import rtde_receive
         try:
             self._rcv = rtde_receive.RTDEReceiveInterface(self.host)
@@ -126,6 +150,11 @@ class UrRobot:
         if not self._rcv.isConnected() or len(self._rcv.getActualQ()) != 6:
             raise ConnectionLost(self.name, f"no RTDE data from {self.host}:30004 "
                                             "(connected, but the controller sends nothing)")
+        self._last_ts = None
+
+    def _open_rtde(self) -> None:
+        import rtde_control
+        self._open_receive()
         try:
             self._ctl = rtde_control.RTDEControlInterface(self.host)
         except RuntimeError as e:

@@ -128,3 +128,16 @@ def test_ctrl_c_during_a_move_stops_the_robot(emulator, control, robot):
     assert _part_way(truth, start, target)
     time.sleep(0.05)                                # a few packets after the arm came to rest
     np.testing.assert_allclose(robot.read_state().q, truth["q"], atol=1e-12)
+
+
+def test_status_in_a_protective_stop_shows_what_it_can(emulator, control, capsys):
+    import json
+    from cellcal.procedures.cli import main as cli_main
+    control.fault("protective_stop", at=None)
+    assert cli_main(["robot", "status", "--host", HOST, "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["safety"] == "protective_stop" and out["flange"] is None and out["tcp"] is None
+    np.testing.assert_allclose(out["q"], control.truth()["q"], atol=1e-12)
+    assert cli_main(["robot", "status", "--host", HOST]) == 0
+    text = capsys.readouterr().out
+    assert "protective stop" in text and "flange:  unknown" in text
