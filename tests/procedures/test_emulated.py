@@ -67,15 +67,18 @@ def test_demo_json_and_truth_within_reported_sigma(tmp_path, capsys):
 
 
 def test_ctrl_c_mid_move_leaves_the_robot_stopped(tmp_path):
-    with emulated_cell(tmp_path, speedup=1.0) as cell:
+    with emulated_cell(tmp_path, speedup=0.5) as cell:
         proc = _calibrate_process(cell.path, tmp_path / "run")
         try:
-            # wait for a plan move (not the zero-length move home) to be under way
+            # wait for a plan move (after the first recorded pose, so not the move home)
+            ds = tmp_path / "run" / "calibration.jsonl"
+
             def moving():
-                if not (tmp_path / "run" / "calibration.jsonl").exists():
+                if not ds.exists() or len(ds.read_text().splitlines()) < 2:
                     return None
                 t = cell.control.truth()
-                return t if t["moving"] else None
+                far = np.max(np.abs(np.subtract(t["q"], t["q_target"]))) > 0.05
+                return t if t["moving"] and far else None
             during = _wait(moving, 30, "a move")
             proc.send_signal(signal.SIGINT)
             rc = proc.wait(15)
