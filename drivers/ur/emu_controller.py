@@ -169,28 +169,32 @@ class Controller:
     def tcp_pose_at(self, q) -> Pose:
         return self.kin.fk(q) @ self.tcp
 
-    def start_move(self, kind: str, target, speed: float, accel: float) -> bool:
-        """movej (q), movej_pose / movel (a TCP pose ``Pose``); False if unreachable."""
+    def start_move(self, kind: str, target, speed: float, accel: float) -> str | None:
+        """movej (q), movej_pose / movel (a TCP pose ``Pose``); the reason if it cannot start."""
         arm = self.arm
         stall = next((f for f in self.faults if f.kind == "stall"), None)
+        lower, upper = self.kin.joint_limits
         if kind == "movej":
-            arm.start_movej(target, speed, accel)
+            q = np.asarray(target, dtype=float)
+            if np.any(q < lower) or np.any(q > upper) or not np.all(np.isfinite(q)):
+                return "movej: target outside the joint limits"
+            arm.start_movej(q, speed, accel)
         else:
             T_base_flange = target @ self.tcp.inverse()
             if kind == "movej_pose":
                 q = self.kin.ik_nearest(T_base_flange, arm.q)
                 if q is None:
-                    return False
+                    return "movej: no inverse kinematics solution for the target"
                 arm.start_movej(q, speed, accel)
             elif not arm.start_movel(T_base_flange, speed, accel):
-                return False
+                return "movel: no inverse kinematics solution along the line"
         if stall is not None:
             self.faults.remove(stall)
             arm.stall_at = stall.at if stall.at is not None else 0.0
             self._log(f"fault stall armed at {arm.stall_at:.2f} of this move")
         else:
             arm.stall_at = None
-        return True
+        return None
 
     # faults -----------------------------------------------------------------------------------
     def arm_fault(self, kind: str, at: Optional[float] = 0.5,

@@ -117,9 +117,9 @@ class ControlScript:
         ctl = self.ctl
         if self.async_move:                       # stop_async_move(): kill move_thrd
             self.kill_async_move()
-        ok = ctl.start_move(kind, target, speed, accel)
-        if not ok:
-            ctl.program_error(f"{kind}: no inverse kinematics solution for the target")
+        error = ctl.start_move(kind, target, speed, accel)
+        if error:
+            ctl.program_error(error)
             return
         if async_:
             self.async_move = True

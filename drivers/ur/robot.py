@@ -40,6 +40,9 @@ __all__ = ["UrRobot"]
 
 STOPL_DECEL_M_S2 = 2.0
 STOPJ_DECEL_RAD_S2 = 4.0
+# ur_rtde 1.6.5 refuses values outside these (rtde_control_interface.h)
+UR_TOOL_SPEED_MAX, UR_TOOL_ACCEL_MAX = 3.0, 150.0
+UR_JOINT_SPEED_MAX, UR_JOINT_ACCEL_MAX = 3.14, 40.0
 RETIRE_SETTLE_S = 3.0  # ur_rtde's 2.5 s read deadline, then its own reconnect
 
 
@@ -323,12 +326,15 @@ class UrRobot:
 
     # motion ---------------------------------------------------------------------------------
     def _cap(self, v: float, a: float, joint: bool) -> tuple[float, float]:
+        """Speed and acceleration capped by the cell limits (or ur_rtde's own ranges)."""
         if not (v > 0 and a > 0 and np.isfinite(v) and np.isfinite(a)):
             raise DeviceError(self.name, f"speed {v} and acceleration {a} must be > 0")
         if self.limits is None:
-            return v, a
-        vmax = self.limits.joint_speed_rad_s if joint else self.limits.speed_m_s
-        amax = self.limits.joint_accel_rad_s2 if joint else self.limits.accel_m_s2
+            vmax, amax = (UR_JOINT_SPEED_MAX, UR_JOINT_ACCEL_MAX) if joint else \
+                (UR_TOOL_SPEED_MAX, UR_TOOL_ACCEL_MAX)
+        else:
+            vmax = self.limits.joint_speed_rad_s if joint else self.limits.speed_m_s
+            amax = self.limits.joint_accel_rad_s2 if joint else self.limits.accel_m_s2
         if v > vmax or a > amax:
             log.info("%s: speed/accel %.3g/%.3g capped to the cell limits %.3g/%.3g",
                      self.name, v, a, min(v, vmax), min(a, amax))
@@ -393,11 +399,19 @@ class UrRobot:
 
     def _why_refused(self, what: str) -> Exception:
         """ur_rtde returned False: say why (link, safety, program)."""
+        time.sleep(0.02)                  # our RTDE link sees the same state a packet later
         try:
-            self._check_can_move()
-        except (RobotFault, ConnectionLost) as e:
+            state = self._state()
+        except ConnectionLost as e:
             return e
-        return RobotFault(self.name, f"{what} refused by the controller (target unreachable?)")
+        if state.safety in st.SAFETY_ADVICE:
+            return RobotFault(self.name, f"{what} refused: {st.SAFETY_ADVICE[state.safety]}")
+        if self._rcv.getRuntimeState() != st.RUNTIME_PLAYING:
+            return RobotFault(self.name, f"{what} was refused and stopped the control program: "
+                                         "the target is out of reach or outside the joint "
+                                         "limits (the pendant's log says which); reconnect to "
+                                         "upload the program again")
+        return RobotFault(self.name, f"{what} refused by the controller")
 
     def _wait_settled(self, what: str, deadline_s: float, reached) -> RobotState:
         t0 = time.monotonic()

@@ -141,3 +141,14 @@ def test_status_in_a_protective_stop_shows_what_it_can(emulator, control, capsys
     assert cli_main(["robot", "status", "--host", HOST]) == 0
     text = capsys.readouterr().out
     assert "protective stop" in text and "flange:  unknown" in text
+
+
+def test_an_unreachable_target_is_refused_by_the_controller(emulator, control, robot):
+    q0 = control.truth()["q"]
+    start = robot.read_state().T_base_flange
+    far = Pose(start.R, np.array([0.95, 0.95, 0.9]))       # inside the box, beyond the reach
+    with pytest.raises(RobotFault, match="out of reach"):
+        robot.move_l(far, 0.1, 0.5)
+    truth = control.truth()
+    assert truth["q"] == q0 and truth["runtime_state"] == 1
+    assert any("no inverse kinematics" in e for e in truth["events"])
