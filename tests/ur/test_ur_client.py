@@ -154,3 +154,22 @@ def test_unreachable_host_is_one_line_exit_2(capsys):
     assert cli_main(["robot", "status", "--host", "127.0.41.99"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "127.0.41.99" in err[0]
+
+
+def test_recipes_are_negotiated_names_and_frequency(emulator):
+    with pytest.raises(RuntimeError, match=r"not found by the controller: \[bogus_variable\]"):
+        rtde_receive.RTDEReceiveInterface(HOST, 100.0, ["timestamp", "bogus_variable"])
+    rcv = rtde_receive.RTDEReceiveInterface(HOST, 100.0, ["timestamp", "actual_q"])
+    try:
+        stamps = []
+        t_end = time.monotonic() + 0.2
+        while time.monotonic() < t_end:
+            ts = rcv.getTimestamp()
+            if not stamps or ts != stamps[-1]:
+                stamps.append(ts)
+            time.sleep(0.001)
+        # 100 Hz asked of a 500 Hz controller: every fifth tick
+        assert np.median(np.diff(stamps)) / SPEEDUP == pytest.approx(0.010, rel=1e-6)
+        assert len(rcv.getActualQ()) == 6
+    finally:
+        rcv.disconnect()
