@@ -27,6 +27,7 @@ from .emu_rtde import RtdeServer
 from .emu_script_port import ScriptPortServer
 
 RTDE_PORT, DASHBOARD_PORT, SCRIPT_PORT = 30004, 29999, 30003
+IDLE_TICKS = 10
 log = logging.getLogger(__name__)
 
 
@@ -62,24 +63,26 @@ class Emulator:
                 raise OSError(f"cannot listen on {self.host}:{s.port}: {e.strerror or e}") from None
 
     def run(self) -> None:
-        """Tick until ``stop()``: sleep to each tick's deadline, never busy-poll. A tick that
-        comes late (a loaded machine) advances the clock by the whole ticks missed (at most
-        25), so simulated time keeps pace with wall time; one packet goes out per tick."""
+        """Tick until ``stop()``: sleep to each tick's deadline, never busy-poll.
+
+        One tick per controller period (2 ms; 8 ms for 3.x) and one data package per tick to
+        each streaming client. With no client streaming and the arm at rest the loop wakes
+        only every ``IDLE_TICKS`` periods. A late wake-up advances the clock by the whole
+        periods missed (at most 25), so simulated time keeps pace with wall time."""
         tick_s = self.ctl.tick_s
-        next_t = time.monotonic()
+        last_t = time.monotonic()
         n = 0
         while not self._stop.is_set():
             now = time.monotonic()
-            missed = min(int((now - next_t) / tick_s), 24) if now > next_t else 0
-            self.ctl.tick(1 + missed)
+            due = min(max(int((now - last_t) / tick_s + 1e-6), 1), 25)
+            last_t = now if now - last_t > 25 * tick_s else last_t + due * tick_s
+            self.ctl.tick(due)
             self.rtde.broadcast(n)
             n += 1
-            next_t += tick_s * (1 + missed)
-            delay = next_t - time.monotonic()
+            idle = not self.ctl.arm.moving and not self.rtde.active()
+            delay = last_t + (IDLE_TICKS if idle else 1) * tick_s - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
-            elif delay < -25 * tick_s:  # fell far behind: do not try to catch up
-                next_t = time.monotonic()
 
     def stop(self) -> None:
         self._stop.set()
