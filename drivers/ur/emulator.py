@@ -20,6 +20,8 @@ import sys
 import threading
 import time
 
+from cellcal.errors import CellcalError
+
 from .emu_controller import FAULT_KINDS, Controller
 from .emu_dashboard import DashboardServer
 from .emu_net import TcpService
@@ -131,7 +133,11 @@ def controller_from_args(args) -> Controller:
                      speedup=args.speedup, q_start=args.q_start, world=world)
     for spec in args.fault:
         kind, _, at = spec.partition("@")
-        ctl.arm_fault(kind, at=float(at) if at else 0.5, down_s=args.down_s)
+        try:
+            fraction = float(at) if at else 0.5
+        except ValueError:
+            raise ValueError(f"--fault {spec}: AT is a path fraction 0..1, got '{at}'") from None
+        ctl.arm_fault(kind, at=fraction, down_s=args.down_s)
     return ctl
 
 
@@ -141,7 +147,7 @@ def serve(args) -> int:
                         format="%(asctime)s emulator %(message)s", stream=sys.stderr)
     try:
         ctl = controller_from_args(args)
-    except ValueError as e:
+    except (ValueError, CellcalError) as e:
         print(f"cellcal emulate ur: {e}", file=sys.stderr)
         return 2
     emu = Emulator(args.host, ctl)
