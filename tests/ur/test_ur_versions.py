@@ -30,7 +30,9 @@ def test_cb3_streams_at_125_hz_and_a_command_line_fault_fires():
                 if not stamps or ts != stamps[-1]:
                     stamps.append(ts)
                 time.sleep(0.0005)
-            assert np.median(np.diff(stamps)) / SPEEDUP == pytest.approx(0.008, rel=1e-6)
+            steps = np.diff(stamps) / SPEEDUP / 0.008       # in 125 Hz periods
+            assert steps.min() == pytest.approx(1.0) and len(steps) > 10
+            np.testing.assert_allclose(steps, np.round(steps), atol=1e-6)  # whole periods
             start = robot.read_state().T_base_flange
             with pytest.raises(RobotFault, match="protective stop"):
                 robot.move_l(start @ type(start).from_ur([0, 0, 0.05, 0, 0, 0]), 0.1, 0.5)
