@@ -1,9 +1,9 @@
 """The emulated UR controller's state: arm, registers, TCP, program, safety, faults, truth.
 
 One ``Controller`` per emulator process; every network session and the ticker use it under
-``Controller.lock``. ``tick()`` advances simulated time by ``tick_s * speedup`` seconds, moves the
-arm, runs one pass of the control script and fires armed faults; ``outputs()`` gives every RTDE
-output variable by name (the values of this tick).
+``Controller.lock``. ``tick(n)`` advances simulated time by ``n * tick_s * speedup`` seconds
+(the arm one period at a time, armed faults checked after each), then runs one pass of the
+control script; ``outputs()`` gives every RTDE output variable by name (this tick's values).
 
 Faults (``arm_fault``): each fires once, when an active move reaches the path fraction ``at``
 (default 0.5), or at once with ``at=None`` (or when no move is needed):
@@ -15,7 +15,8 @@ Faults (``arm_fault``): each fires once, when an active move reaches the path fr
   ends in a crash of the client: keep ``down_s`` above 0;
 * ``protective_stop`` / ``emergency_stop``: the arm halts, the safety bits say so, the program
   pauses (protective) or stops (emergency);
-* ``stall``: the arm freezes at ``at`` while the move stays active: a move that never finishes;
+* ``stall``: the next move freezes at ``at`` (0 with ``at=None``) while it stays active: a move
+  that never finishes;
 * ``data_stop``: RTDE data stops flowing on the connections open at that moment (they stay
   open) and port 30004 refuses new connections for ``down_s`` seconds (default 3, longer than
   ur_rtde's 2.5 s read deadline, so its own reconnect attempt fails cleanly); the dashboard
