@@ -64,3 +64,31 @@ def test_cellcal_emulate_ur_on_an_address_it_cannot_bind():
     assert out.returncode == 2
     err = out.stderr.strip().splitlines()
     assert len(err) == 1 and "cannot listen on 10.254.254.254:30004" in err[0]
+
+
+def test_with_a_cell_the_truth_differs_from_the_report_by_the_repeatability():
+    from pathlib import Path
+
+    from cellcal.drivers.ur.emu_client import EmulatorControl
+    from cellcal.geometry import Pose
+
+    host = "127.0.43.4"
+    cell = Path(__file__).resolve().parents[2] / "config" / "cells" / "point-sphere.yaml"
+    emu = start_emulator(host, extra_args=["--cell", str(cell), "--seed", "5"])
+    try:
+        robot = make_robot(host)
+        control = EmulatorControl(host)
+        try:
+            errors = []
+            start = robot.read_state().T_base_flange
+            for k in range(3):
+                robot.move_l(Pose(start.R, start.t + [0.0, 0.01 * (k + 1), 0.0]), 0.1, 0.5)
+                truth = control.truth()
+                reported = Pose.from_ur(truth["flange_reported"])
+                errors.append(reported.distance_to(Pose.from_ur(truth["flange_true"]))[0])
+            # repeatability 3e-5 m per axis: a few tens of micrometres, never zero
+            assert all(1e-7 < e < 3e-4 for e in errors) and len(set(errors)) == 3
+        finally:
+            robot.close()
+    finally:
+        emu.stop()
