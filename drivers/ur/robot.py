@@ -79,15 +79,23 @@ class UrRobot(UrLinks):
 
     # state ----------------------------------------------------------------------------------
     def _state(self) -> RobotState:
+        """One packet's q, qd, TCP pose and safety bits: ur_rtde reads each under its own lock,
+        so a read that straddles two packets (the timestamp changed) is taken again."""
         rcv = self._rcv
-        self._fresh()
-        q, qd, tcp = rcv.getActualQ(), rcv.getActualQd(), rcv.getActualTCPPose()
+        ts = self._fresh()
+        for _ in range(5):
+            q, qd, tcp = rcv.getActualQ(), rcv.getActualQd(), rcv.getActualTCPPose()
+            bits = rcv.getSafetyStatusBits()
+            ts_after = rcv.getTimestamp()
+            if ts_after == ts:
+                break
+            ts = ts_after
         if len(q) != 6 or len(tcp) != 6:
             raise ConnectionLost(self.name, f"RTDE link to {self.host}:30004 gives no data")
         T_base_flange = Pose.from_ur(tcp) @ self.T_flange_tcp.inverse()
         return RobotState(T_base_flange=T_base_flange, q=np.array(q), T_flange_tcp=self.T_flange_tcp,
                           speed=float(np.max(np.abs(qd))) if len(qd) == 6 else 0.0,
-                          safety=st.safety_word(rcv.getSafetyStatusBits()))
+                          safety=st.safety_word(bits))
 
     def read_state(self) -> RobotState:
         """A snapshot; if the link was lost while idle, one reconnect is tried first."""
