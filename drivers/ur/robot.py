@@ -233,6 +233,12 @@ class UrRobot(UrLinks):
                 raise RobotFault(self.name, f"{what} interrupted: {st.SAFETY_ADVICE[state.safety]}")
             runtime = self._rcv.getRuntimeState()
             if runtime != st.RUNTIME_PLAYING:
+                # a safety stop pauses the program too: the runtime state may come from a
+                # newer packet than the safety bits just read, so read those again first
+                state = self._state()
+                if state.safety in st.SAFETY_ADVICE:
+                    raise RobotFault(self.name,
+                                     f"{what} interrupted: {st.SAFETY_ADVICE[state.safety]}")
                 raise RobotFault(self.name, f"{what} interrupted: the control program stopped "
                                             f"(runtime state '{st.RUNTIME_WORDS.get(runtime, runtime)}')")
             if ts != last_ts:
