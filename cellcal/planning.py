@@ -20,9 +20,9 @@ nominal reference with a depth inside the measuring range shrunk by ``RANGE_MARG
 sphere such a ray must also hit the sphere shrunk by ``RIM_MARGIN_M``, so that a truth a few mm
 off the nominal still gives the points).
 
-Each accepted candidate gets its information matrix over the solver's parameters
-(``cellcal.model``: sensor position m, orientation rad about the sensor axes, then the free
-reference parameters) from the ideal points at the nominal values and the noise model of the
+Each accepted candidate gets its information matrix over the solver's parameters, computed by
+the solver's own code (``cellcal.model``, ``cellcal.gls``: sensor position m, orientation rad
+about the sensor axes, then the free reference parameters) from the ideal points at the nominal values and the noise model of the
 config (sensor noise reduced by ``sqrt(averaging)``, the robot repeatability correlated over a
 pose's points), ``H_k = J^T Sigma^-1 J``; information adds over poses. Poses are then chosen
 greedily (criteria ``CRITERIA``, computed within the subspace the whole pool can observe):
@@ -47,7 +47,9 @@ from cellcal.dataset import Header
 from cellcal.errors import PlanError
 from cellcal.geometry import Pose, so3_exp
 from cellcal.kinematics import UrArm
-from cellcal.model import Batch, Problem, State, evaluate
+from cellcal import gls
+from cellcal.linearization import DenseLinearization
+from cellcal.model import Batch, Problem, State
 from cellcal.noise import NoiseModel
 from cellcal.observability import Observability, analyse
 from cellcal.references import Reference, Sphere, reference_from_dict
@@ -213,23 +215,15 @@ def _motions(cell: CellConfig, pivot: np.ndarray, ref: Reference, n: int,
 
 def per_pose_information(problem: Problem, state: State, mount: str, T_bf: np.ndarray,
                          p_s: np.ndarray, mask: np.ndarray, noise: NoiseModel) -> np.ndarray:
-    """(K, P, P) information of K poses (free parameters), the solver's residual model."""
+    """(K, P, P) information of K poses over the freed parameters: the solver's own model
+    (``cellcal.linearization`` grams, ``cellcal.gls.per_pose_information``) at ``state``."""
     K = len(T_bf)
     T_a = T_bf if mount == "flange" else np.linalg.inv(T_bf)
     batch = Batch(A_R=T_a[:, :3, :3].copy(), A_t=T_a[:, :3, 3].copy(), p_s=p_s, mask=mask,
                   pose_index=np.arange(K), mount=mount)
-    _, J, G = evaluate(problem, batch, state)
-    if J.shape[-1] != problem.n_params:          # a Jacobian over all parameters
-        J = J[..., problem.free]
-    J = np.where(mask[..., None], J, 0.0)
-    G = np.where(mask[..., None], G, 0.0)
-    dinv = np.where(mask, 1.0 / max(noise.sensor_m, 1e-9) ** 2, 0.0)
-    Gs = G * noise.robot_sqrt_cov
-    Jd = J * dinv[..., None]
-    A = np.einsum("nmp,nmq->npq", Jd, J)
-    Kmat = np.eye(6) + np.einsum("nmk,nml->nkl", Gs * dinv[..., None], Gs)
-    B = np.einsum("nmp,nmk->npk", Jd, Gs)
-    return A - B @ np.linalg.solve(Kmat, np.swapaxes(B, 1, 2))
+    lin = DenseLinearization(problem, batch, state)
+    Z = lin.grams(gls.dinv(mask, np.ones(mask.shape), noise))
+    return gls.per_pose_information(Z, problem.n_params, noise)
 
 
 def build_pool(cell: CellConfig, *, n_candidates: Optional[int] = None,

@@ -181,3 +181,28 @@ def test_home_flange_given_as_a_pose_and_unreachable(cells_dir):
     far = cell.home.model_copy(update={"q": None, "flange": [2.0, 0, 0.5, 0, 3.14, 0]})
     with pytest.raises(PlanError, match="home: the UR5e cannot reach"):
         planning.plan(cell.model_copy(update={"home": far}))
+
+
+def test_pool_information_equals_the_solvers_per_pose_information(cells_dir):
+    """The planner's prediction uses the very information the solver's GLS computes."""
+    from cellcal.gls import dinv, per_pose_information
+    from cellcal.linearization import DenseLinearization
+    cell = _cell(cells_dir, "point-sphere")
+    stripe = cell.model_copy(update={"sensor": cell.sensor.model_copy(
+        update={"kind": "stripe", "points": 20})})
+    pool = planning.build_pool(stripe, n_candidates=40)
+    X = Pose.from_ur(cell.tool.initial)
+    ref = reference_from_dict(cell.reference.model_dump())
+    rays = sensor_rays("stripe", 20, stripe.sensor.fov_deg)
+    from cellcal.dataset import Sample
+    samples = []
+    for T in pool.T_base_flange[:8]:
+        F = Pose.from_matrix(T)
+        pts = ideal_points(rays, ref.transformed((F @ X).inverse()), (0.085, 0.245))
+        samples.append(Sample(F, pts))
+    batch = Batch.from_samples(cell.mount, samples)
+    noise = planning.noise_model(stripe)
+    lin = DenseLinearization(pool.problem, batch, State(X, ref))
+    Z = lin.grams(dinv(batch.mask, np.ones(batch.mask.shape), noise))
+    H = per_pose_information(Z, pool.problem.n_params, noise)
+    assert np.allclose(pool.information[:8], H, rtol=1e-7, atol=1e-7 * abs(H).max())
