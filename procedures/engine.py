@@ -20,6 +20,7 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
 from cellcal.dataset import DatasetWriter, Sample
+from cellcal.drivers.sensors.averaging import average_reads
 from cellcal.errors import DeviceTimeout, RobotFault
 from cellcal.protocols import Robot, RobotState, Sensor
 from cellcal.procedures.steps import Measure, Measurement, Move, Prompt, Record, Settle
@@ -31,27 +32,6 @@ PromptFn = Callable[[Prompt], bool]
 
 def now_iso() -> str:
     return datetime.now(timezone.utc).isoformat(timespec="milliseconds")
-
-
-def average_reads(reads: list[np.ndarray]) -> tuple[np.ndarray, Optional[float]]:
-    """Average several reads of the same shape point by point, dropping reads more than 3
-    median absolute deviations (floor 1 um) from the median; returns (points, spread m).
-
-    Reads of different shapes (a stripe that lost a point) cannot be paired: the last full one
-    is kept and no spread is given."""
-    shapes = {r.shape for r in reads}
-    if len(reads) == 1 or len(shapes) != 1 or reads[0].size == 0:
-        return reads[-1], None
-    stack = np.stack(reads)                        # (n, N, 3)
-    med = np.median(stack, axis=0)
-    dev = np.linalg.norm(stack - med, axis=2)      # (n, N)
-    mad = max(float(np.median(dev)), 1e-6)
-    keep = np.all(dev <= 3.0 * 1.4826 * mad + 1e-6, axis=1)
-    if not keep.any():
-        keep[:] = True
-    kept = stack[keep]
-    spread = float(np.sqrt(np.mean(np.sum((kept - kept.mean(axis=0)) ** 2, axis=2))))
-    return kept.mean(axis=0), spread
 
 
 class Engine:
@@ -171,11 +151,15 @@ class Engine:
         self._check_safety(state)
         reads = [np.asarray(self.sensor.read_points(step.timeout_s), dtype=float).reshape(-1, 3)
                  for _ in range(max(1, step.averaging))]
-        points, spread = average_reads(reads)
-        extra = {"spread_m": spread} if spread is not None else {}
-        last = getattr(self.sensor, "last", None)   # a driver that averages on its own
-        if len(reads) == 1 and hasattr(last, "to_extra"):
-            extra = dict(last.to_extra())
+        if len(reads) > 1:
+            avg = average_reads(reads, self.sensor.kind)
+            points, spread, extra = avg.points, avg.spread_m, avg.to_extra()
+        else:
+            points, spread, extra = reads[0], None, {}
+            last = getattr(self.sensor, "last", None)   # a driver that averages on its own
+            if hasattr(last, "to_extra"):
+                extra = dict(last.to_extra())
+                spread = extra.get("spread_m")
         self._last = Measurement(points, state, spread, len(reads), extra)
         return self._last
 
