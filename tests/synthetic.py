@@ -50,7 +50,7 @@ def make_dataset(kind="stripe", reference="plane", mount="flange", n_poses=20, n
                  tilt_deg=30.0, noise=NoiseModel(1e-5, 3e-5, 2e-5), seed=0,
                  initial_error=(0.010, 5.0), reference_error=(0.0001, 0.05), spike_rate=0.0,
                  truth: Pose = TRUE_T_FLANGE_SENSOR, radius_known=True, header_noise=True,
-                 roll_deg=90.0, fixed_orientation=False) -> Dataset:
+                 roll_deg=90.0, fixed_orientation=False, two_axis_tilts=False) -> Dataset:
     """A dataset and its truth (``header.truth``); ``initial_error`` = (m, deg) off the truth."""
     rng = np.random.default_rng(seed)
     if reference == "plane":
@@ -89,6 +89,9 @@ def make_dataset(kind="stripe", reference="plane", mount="flange", n_poses=20, n
         e_axis = np.cross(n, rng.normal(size=3))
         e_axis /= np.linalg.norm(e_axis)
         z = -Rotation.from_rotvec(extra * e_axis).apply(n)
+        if two_axis_tilts and not fixed_orientation:   # tilts about two axes, each up to tilt_deg
+            a, b = np.radians(rng.uniform(-tilt_deg, tilt_deg, 2))
+            z = -(Rotation.from_rotvec([a, 0, 0]) * Rotation.from_rotvec([0, b, 0])).apply(n)
         helper = np.array([1.0, 0, 0]) if abs(z[0]) < 0.9 else np.array([0, 1.0, 0])
         x = np.cross(helper, z)
         x /= np.linalg.norm(x)

@@ -5,7 +5,7 @@
    method beside it.
 2. Far first guesses: up to 300 mm / 180 deg off, reference 100 mm / 30 deg off, 100 trials.
 3. Per-pose noise model vs plain per-point least squares: median errors and the rms of
-   error/std per component, over 100 trials, tilts up to 30 deg.
+   error/std per component, over 100 trials, tilts about two axes of up to 30 deg each.
 4. 5 % spikes of 2-10 mm: median error against the outlier-free error.
 5. Speed: 20 x 10 and 2,000 x 500 (one core), with peak memory.
 """
@@ -93,12 +93,12 @@ def far_starts(n=100):
 
 
 def noise_models(n=100):
-    print(f"== 3. Per-pose noise model vs plain per-point least squares ({n} trials, tilts "
-          "<= 30 deg)")
+    print(f"== 3. Per-pose noise model vs plain per-point least squares ({n} trials, tilts about "
+          "two axes, each up to 30 deg)")
     errs = {"ols": [], "gls": []}
     zs = {"ols": [], "gls": []}
     for trial in range(n):
-        ds = make_dataset(seed=9000 + trial, noise=PAPER_NOISE, tilt_deg=30)
+        ds = make_dataset(seed=9000 + trial, noise=PAPER_NOISE, tilt_deg=30, two_axis_tilts=True)
         # plain per-point least squares: independent points, sigma from the residuals
         r0 = solve(ds, noise=NoiseModel(1e-5, 0.0, 0.0))
         n_pts = sum(len(s.points) for s in ds.samples)
