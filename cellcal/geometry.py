@@ -19,7 +19,7 @@ Conventions
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Iterable, Sequence
+from typing import Sequence
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -169,11 +169,6 @@ class Pose:
             return self.R @ p + self.t
         return p @ self.R.T + self.t
 
-    def apply_vector(self, v: np.ndarray) -> np.ndarray:
-        """Rotate a direction (no translation); (3,) or (N, 3)."""
-        v = np.asarray(v, dtype=float)
-        return v @ self.R.T if v.ndim == 2 else self.R @ v
-
     def distance_to(self, other: "Pose") -> tuple[float, float]:
         """``(translation distance m, rotation angle rad)`` between two poses."""
         d = self.inverse() @ other
@@ -182,8 +177,3 @@ class Pose:
     def __repr__(self) -> str:
         x, y, z, rx, ry, rz = self.as_ur()
         return f"Pose(ur=[{x:.6g}, {y:.6g}, {z:.6g}, {rx:.6g}, {ry:.6g}, {rz:.6g}])"
-
-
-def poses_from_ur(rows: Iterable[Sequence[float]]) -> list[Pose]:
-    """Convenience: a list of UR poses to ``Pose`` objects."""
-    return [Pose.from_ur(r) for r in rows]

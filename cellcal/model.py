@@ -227,10 +227,3 @@ def evaluate(problem: Problem, batch: Batch, state: State, with_noise_jacobian: 
         G[..., :3] = -grad
         G[..., 3:] = -_cross(p, grad)
     return r, J, G
-
-
-def ideal_points_jacobian(problem: Problem, state: State, flange: Pose, points_sensor):
-    """Jacobian (m, P_free) and noise Jacobian (m, 6) of one pose's residuals at ``state``."""
-    batch = Batch.from_samples(problem.mount, [Sample(flange, np.asarray(points_sensor))])
-    _, J, G = evaluate(problem, batch, state)
-    return J[0], G[0]

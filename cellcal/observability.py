@@ -38,7 +38,6 @@ class Observability:
     covariance: np.ndarray        # (P, P) over freed params; pseudo-inverse on the observable part
     std: list                     # per freed param: float or None
     null_space: np.ndarray        # (P, k) basis of unobservable directions (physical units)
-    projector: np.ndarray         # (P, P) maps a step onto the observable subspace
     unobservable: list[Direction]
     std_position: list            # 3 x (float | None), m, sensor position (None if held)
     std_orientation: list         # 3 x (float | None), rad
@@ -147,7 +146,6 @@ def analyse(H: np.ndarray, problem: Problem, lengths: np.ndarray | None = None,
            for k in range(P)]
     N = Ne / L[:, None]
     N = N / np.linalg.norm(N, axis=0, keepdims=True) if N.shape[1] else N
-    proj = B @ B.T
     directions = []
     basis = canonical_basis(N, L) if N.shape[1] else N
     for v in basis.T:
@@ -162,4 +160,4 @@ def analyse(H: np.ndarray, problem: Problem, lengths: np.ndarray | None = None,
     std_all: list = [None] * len(problem.all_names)
     for k, i in enumerate(free):
         std_all[i] = std[k]
-    return Observability(cov, std, N, proj, directions, std_all[:3], std_all[3:6])
+    return Observability(cov, std, N, directions, std_all[:3], std_all[3:6])

@@ -166,7 +166,7 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
     used_global = False
     if global_start or (global_start is None and not plausible(fit, batch, prior)):
         best = fit
-        for cand in global_candidates(problem, batch, state0, prior):
+        for cand in global_candidates(problem, batch, state0):
             f = _fit(problem, batch, cand, prior, estimate)
             if _robust_score(f, batch) < _robust_score(best, batch):
                 best = f

@@ -14,7 +14,6 @@ from scipy.spatial.transform import Rotation
 
 from cellcal.geometry import Pose
 from cellcal.model import Batch, Problem, State, points_in_reference_frame, residuals
-from cellcal.noise import NoiseModel
 from cellcal.references import Plane, Sphere
 
 N_ORIENTATIONS = 300
@@ -90,8 +89,7 @@ def alternate(problem: Problem, batch: Batch, state: State, rounds: int = 4) -> 
     return state
 
 
-def global_candidates(problem: Problem, batch: Batch, state0: State,
-                      noise: NoiseModel) -> list[State]:
+def global_candidates(problem: Problem, batch: Batch, state0: State) -> list[State]:
     """The ``N_KEEP`` most promising starts over the orientation hypotheses."""
     rows = np.linspace(0, len(batch.A_R) - 1, min(SUB_POSES, len(batch.A_R))).round().astype(int)
     sub = batch.subset(np.unique(rows), SUB_POINTS)
