@@ -7,7 +7,7 @@ mm/deg), the joints and the active TCP. ``--json`` prints exactly
 ``{"flange": pose, "q": [6], "tcp": pose, "model": str, "version": str, "safety": str}``
 (m, rad). When the control script may not run (protective or emergency stop, not in remote
 control) the active TCP and with it the flange pose are unknown: printed as such, ``null`` in
-JSON. An unreachable
+JSON; ``--read-only`` never opens the control link, with the same result. An unreachable
 robot is one line naming the address, exit status 2.
 """
 
@@ -29,6 +29,9 @@ def register(subparsers) -> None:
     status.add_argument("--host", help="robot address (default: robot.host of --cell)")
     status.add_argument("--cell", help="a cell YAML to take the host from")
     status.add_argument("--json", action="store_true", help="JSON on stdout (m, rad)")
+    status.add_argument("--read-only", action="store_true",
+                        help="do not open the control link (leaves a running program alone; "
+                             "the active TCP and the flange pose are then unknown)")
     status.set_defaults(handler=run_status)
 
 
@@ -48,13 +51,17 @@ def run_status(args) -> int:
     robot = UrRobot(host)
     note = None
     try:
-        try:
-            robot.connect()                   # the control link knows the active TCP
-        except RobotFault as e:               # stopped, not remote: show what can be read
-            note = str(e)
-            robot.close()
-            robot = UrRobot(host)
+        if args.read_only:
+            note = "read only: the control link was not opened, so the active TCP is unknown"
             robot.connect(control=False)
+        else:
+            try:
+                robot.connect()               # the control link knows the active TCP
+            except RobotFault as e:           # stopped, not remote: show what can be read
+                note = str(e)
+                robot.close()
+                robot = UrRobot(host)
+                robot.connect(control=False)
         st = robot.status()
     finally:
         robot.close()

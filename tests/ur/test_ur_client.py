@@ -147,6 +147,13 @@ def test_cli_status_json_and_text(emulator, control, capsys):
     assert "UR5e at 127.0.41.1" in text and "(mm, deg)" in text and "safety:  normal" in text
 
 
+def test_cli_status_read_only_leaves_the_program_alone(emulator, capsys):
+    assert cli_main(["robot", "status", "--host", HOST, "--read-only", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["flange"] is None and out["tcp"] is None
+    assert len(out["q"]) == 6 and out["model"] == "UR5e" and out["safety"] == "normal"
+
+
 def test_unreachable_host_is_one_line_exit_2(capsys):
     with pytest.raises(ConnectionLost, match="127.0.41.99"):
         from cellcal.drivers.ur.robot import UrRobot
