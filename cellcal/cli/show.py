@@ -49,6 +49,15 @@ def print_result(result: SolveResult, frame: str, console: Console | None = None
                       f"{result.iterations} iterations): no result is given.")
         return
     console.print(pose_table(f"Sensor pose {frame}", result.sensor_pose))
+    if result.method == "roebrock2006":
+        console.print("One-sigma uncertainty: none (the seed paper's method does not estimate "
+                      "it; use the default method for figures you can trust)")
+    else:
+        _print_std(result, console)
+    _print_reference_and_fit(result, console)
+
+
+def _print_std(result: SolveResult, console: Console) -> None:
     t = Table(title="One-sigma uncertainty (— held or unobservable)", header_style="bold")
     t.add_column("axis")
     t.add_column("position")
@@ -56,6 +65,9 @@ def print_result(result: SolveResult, frame: str, console: Console | None = None
     for k in range(3):
         t.add_row(AXES[k], fmt_mm(result.std_position[k]), fmt_deg(result.std_orientation[k]))
     console.print(t)
+
+
+def _print_reference_and_fit(result: SolveResult, console: Console) -> None:
     ref = result.reference
     if ref.kind == "plane":
         console.print(f"Reference plane: normal [{', '.join(f'{v:.6f}' for v in ref.normal)}], "
