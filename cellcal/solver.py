@@ -53,7 +53,7 @@ def _reestimate(problem, batch, lin, noise: NoiseModel) -> NoiseModel:
 
 
 def _lm(problem: Problem, batch: Batch, state: State, noise: NoiseModel, estimate: bool,
-        max_iter: int = 60, step_tol: float = 1e-2, switch_tol: float = 0.1):
+        max_iter: int = 60, step_tol: float = 0.05, switch_tol: float = 0.2):
     """Levenberg-Marquardt with IRLS weights re-computed every iteration: Huber weights until
     the step falls below ``switch_tol`` one-sigma, then Tukey's (which reject gross outliers),
     converged when the step falls below ``step_tol`` one-sigma. Noise is re-estimated at the

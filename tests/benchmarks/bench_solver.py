@@ -61,6 +61,21 @@ def paper_setup():
         print(f"  {method:13s} iterations {res.iterations:3d}  {dt * 1e3:6.1f} ms  "
               f"position error {np.linalg.norm(e[:3]) * 1e3:.4f} mm  "
               f"orientation error {np.degrees(np.linalg.norm(e[3:])):.4f} deg  {within}")
+    its, zs, its_paper = [], [], []
+    for trial in range(100):
+        ds = make_dataset(seed=20060 + trial, noise=PAPER_NOISE)
+        ds.header.initial = table1_initial()
+        res = solve(ds)
+        e, std = z_of(ds, res)
+        its.append(res.iterations)
+        zs.append(np.abs(e / std))
+        its_paper.append(solve(ds, method="roebrock2006").iterations)
+    zs = np.array(zs)
+    print(f"  over 100 such datasets: gls iterations median {np.median(its):.0f}, max "
+          f"{max(its)}; components within 1/2/3 reported sigma: "
+          f"{(zs <= 1).mean():.0%} / {(zs <= 2).mean():.0%} / {(zs <= 3).mean():.0%} "
+          f"(Gaussian 68 / 95 / 99.7 %); roebrock2006 iterations median "
+          f"{np.median(its_paper):.0f}, max {max(its_paper)}")
     print()
 
 
