@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from cellcal.errors import SolveError
+from cellcal.geometry import Pose
 from cellcal.noise import NoiseModel
 from cellcal.solver import solve
 from synthetic import make_dataset, pose_error
@@ -103,3 +104,20 @@ def test_paper_method_beside_it():
     assert pose_error(ds, b.sensor_pose)[0] < 2e-3
     with pytest.raises(SolveError):
         solve(ds, method="magic")
+
+
+@pytest.mark.parametrize("hold", [["reference"], ["orientation"], ["position", "reference"]])
+def test_held_parameters_stay_put_and_have_no_std(hold):
+    ds = make_dataset(seed=13, initial_error=(0.0, 0.0), reference_error=(0.0, 0.0))
+    ds.header.hold = hold
+    ds.header.initial = ds.header.initial @ Pose.exp([0.0005, 0, 0, 0, 0.002, 0])
+    res = solve(ds)
+    assert res.converged and not res.unobservable
+    if "reference" in hold:
+        assert res.reference.to_dict() == ds.header.reference.to_dict()
+    if "orientation" in hold:
+        assert np.allclose(res.sensor_pose.R, ds.header.initial.R)
+        assert res.std_orientation == [None] * 3 and None not in res.std_position
+    if "position" in hold:
+        assert np.allclose(res.sensor_pose.t, ds.header.initial.t)
+        assert res.std_position == [None] * 3 and None not in res.std_orientation
