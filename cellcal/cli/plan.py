@@ -1,8 +1,9 @@
 """``cellcal plan --config CELL.yaml [--out PLAN.json] [--json] [--candidates N] [--poses N]``.
 
 Prints the plan's size, its predicted one-sigma (mm, degrees), the unobservable directions and
-the candidates rejected by each check; ``--out`` writes the plan (``Plan.to_dict``, metres,
-radians, UR poses), ``--json`` prints that object instead of the summary. Exit 0 when the
+the candidates rejected by each check, and writes the plan (``Plan.to_dict``, metres, radians,
+UR poses) to ``--out`` (default ``NAME.plan.json`` in the current folder, NAME the cell's name);
+``--json`` prints that object instead of the summary and writes a file only with ``--out``. Exit 0 when the
 targets are met, 3 when the plan is made but misses them or leaves a direction unobservable.
 """
 
@@ -21,7 +22,7 @@ from cellcal.planning import CHECKS, CRITERIA, Plan, plan
 def register(subparsers) -> None:
     p = subparsers.add_parser("plan", help="design a checked pose plan and predict its accuracy")
     p.add_argument("--config", required=True, help="cell configuration (YAML)")
-    p.add_argument("--out", help="write the plan here (JSON)")
+    p.add_argument("--out", help="write the plan here (JSON; default NAME.plan.json)")
     p.add_argument("--json", action="store_true", help="print the plan as JSON")
     p.add_argument("--candidates", type=int, help="candidates to draw (default plan.candidates)")
     p.add_argument("--poses", type=int, help="largest plan size (default plan.poses)")
@@ -73,6 +74,8 @@ def run(args) -> int:
     cell = load_cell(args.config)
     p = plan(cell, n_candidates=args.candidates, max_poses=args.poses, criterion=args.criterion,
              seed=args.seed)
+    if args.out is None and not args.json:
+        args.out = f"{cell.name}.plan.json"
     if args.out:
         write_plan(args.out, p)
     if args.json:
