@@ -36,7 +36,7 @@ def test_solve_json_follows_the_spec(capsys, tmp_path):
 
 
 def test_solve_for_people_and_unobservable_exit_3(capsys):
-    code, out, _ = run(capsys, "solve", str(ROOT / "examples" / "point-sphere.jsonl"))
+    code, out, _ = run(capsys, "solve", str(ROOT / "config" / "datasets" / "point-sphere.jsonl"))
     assert code == 3
     assert "mm" in out and "°" in out and "the beam" in out
 
@@ -89,7 +89,7 @@ def test_convert_round_trips(capsys):
 
 def test_console_script_is_installed():
     exe = Path(sys.executable).parent / "cellcal"
-    out = subprocess.run([str(exe), "solve", str(ROOT / "examples" / "stripe-plane.jsonl"),
+    out = subprocess.run([str(exe), "solve", str(ROOT / "config" / "datasets" / "stripe-plane.jsonl"),
                           "--json"], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     assert json.loads(out.stdout)["converged"] is True
