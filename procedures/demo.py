@@ -138,11 +138,16 @@ def run_demo(out_dir: Optional[str] = None, json_out: bool = False, speedup: flo
         ui.print(f"   {ur.banner}")
         truth1 = Pose.from_ur(SENSOR_TRUTH)
 
+        def calibrate_against(truth: Pose, stage: str):
+            """A non-interactive calibration into ``out/stage``, and its error against truth."""
+            outcome = calibrate(CalibrateOptions(str(cell_path), yes=True,
+                                                 out_dir=str(out / stage)), ui)
+            err = tool_error(outcome.result.sensor_pose, truth, cell.sensor.kind)
+            _show_error(ui, stage, outcome.result.sensor_pose, truth, err)
+            return outcome, err
+
         ui.print("[bold]2. calibration[/bold] through ur_rtde and pymodbus")
-        cal = calibrate(CalibrateOptions(str(cell_path), yes=True,
-                                         out_dir=str(out / "calibration")), ui)
-        e1 = tool_error(cal.result.sensor_pose, truth1, cell.sensor.kind)
-        _show_error(ui, "calibration", cal.result.sensor_pose, truth1, e1)
+        cal, e1 = calibrate_against(truth1, "calibration")
 
         ui.print("[bold]3. verify[/bold] with the stored tool frame")
         v1 = verify(str(cell_path), ui, out_dir=str(out / "verify-before-swap"))
@@ -155,10 +160,7 @@ def run_demo(out_dir: Optional[str] = None, json_out: bool = False, speedup: flo
         v2 = verify(str(cell_path), ui, out_dir=str(out / "verify-after-swap"))
 
         ui.print("[bold]5. recalibration[/bold], starting from the stored frame")
-        cal2 = calibrate(CalibrateOptions(str(cell_path), yes=True,
-                                          out_dir=str(out / "recalibration")), ui)
-        e2 = tool_error(cal2.result.sensor_pose, truth2, cell.sensor.kind)
-        _show_error(ui, "recalibration", cal2.result.sensor_pose, truth2, e2)
+        cal2, e2 = calibrate_against(truth2, "recalibration")
 
         ui.print("[bold]6. verify[/bold] with the recalibrated tool frame")
         v3 = verify(str(cell_path), ui, out_dir=str(out / "verify-after-recalibration"))
