@@ -5,10 +5,11 @@ sensor frame. Reading is strict: anything that is not the format raises ``Datase
 the file, the line (1-based) and the field. A last line cut off mid-write is skipped and reported
 in ``Dataset.warnings``.
 
-Samples are read in two tiers: orjson (strict JSON, several times faster than ``json`` on
-numbers) and a whole-array check with numpy (types, shapes, finiteness) accept a well-formed
-line at once; a line either does not accept goes through ``json`` and the exact per-field check,
-which names the line and the field (or accepts a line the quick tier was unsure of).
+Samples are read in two tiers. simdjson parses a line and hands its number arrays over as
+buffers of doubles (no Python number per coordinate); a check of the arrays' shape and types
+accepts a well-formed line at once. A line the quick tier does not accept goes through ``json``
+and the exact per-field check, which names the line and the field (or accepts a line the quick
+tier was unsure of).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from pathlib import Path
 from typing import Any, Optional
 
 import numpy as np
-import orjson
+import simdjson
 
 from cellcal.errors import DatasetError
 from cellcal.geometry import Pose
@@ -212,44 +213,103 @@ def _parse_sample(path: str, lineno: int, obj: Any) -> Sample:
 
 
 _SAMPLE_KEYS = ("flange", "points", "q", "t", "id")
-_NUMBER_KINDS = "fiu"  # numpy kinds of an array made only of JSON numbers
 
 
-def _finite_array(value: Any, shape: tuple[int, ...]) -> np.ndarray | None:
-    """``value`` as a float array when it is a list of finite JSON numbers of exactly ``shape``
-    (-1: any length), else None. Only called on lines without ``true``/``false`` (numpy would
-    take a boolean for a number)."""
-    if not isinstance(value, list):
+_NUMBER_BYTES = b"0123456789.-+eE \t\r\n"     # number characters and JSON whitespace
+
+
+def _is_n_by_3(line: bytes, n: int) -> bool:
+    """The ``points`` value in the raw ``line`` is an array of ``n`` arrays of exactly three
+    values each, none nested (its values are known to be numbers): with the number characters
+    and whitespace deleted, the text from its opening bracket reads ``[[,,],...,[,,]]``. False
+    when the key cannot be found unambiguously in the text."""
+    key = line.find(b'"points"')
+    if key < 0 or line.find(b'"points"', key + 1) >= 0:
+        return False
+    start = line.find(b"[", key)
+    if start < 0 or line[key + 8:start].strip() != b":":
+        return False
+    return line[start:].translate(None, _NUMBER_BYTES).startswith(b"[" + b"[,,]," * (n - 1)
+                                                                   + b"[,,]]")
+
+
+def _doubles(value: Any, n: int | None) -> np.ndarray | None:
+    """A flat simdjson array of ``n`` numbers (None: any) as float64, else None."""
+    if not isinstance(value, simdjson.Array) or (n is not None and len(value) != n):
         return None
-    try:
-        a = np.array(value)
-    except ValueError:  # ragged nesting
-        return None
-    if a.dtype.kind not in _NUMBER_KINDS or a.ndim != len(shape) or any(
-            want not in (-1, got) for want, got in zip(shape, a.shape)):
-        return None
-    a = a.astype(float, copy=False)
-    return a if np.isfinite(a).all() else None
+    a = np.frombuffer(value.as_buffer(of_type="d"), dtype=float) if len(value) else np.zeros(0)
+    # as many numbers as elements, and none of them an array: not nested
+    ok = len(a) == len(value) and not any(isinstance(x, simdjson.Array) for x in value)
+    return a if ok and np.isfinite(a).all() else None
 
 
-def _quick_sample(text: str, obj: Any) -> Sample | None:
+def _plain(value: Any) -> Any:
+    """A simdjson value as plain Python (dict, list, number, string, None)."""
+    if isinstance(value, simdjson.Object):
+        return value.as_dict()
+    if isinstance(value, simdjson.Array):
+        return value.as_list()
+    return value
+
+
+def _quick_sample(parser, line: bytes) -> Sample | None:
     """The sample of a well-formed line, checked on whole arrays; None to let ``_parse_sample``
-    decide (and name the line and field)."""
-    if not isinstance(obj, dict) or "true" in text or "false" in text:
+    decide (and name the line and field). Holds no simdjson value after it returns (the parser
+    is reused for the next line)."""
+    doc = parser.parse(line)
+    if not isinstance(doc, simdjson.Object):
         return None
-    flange = _finite_array(obj.get("flange"), (6,))
-    raw = obj.get("points")
-    points = np.zeros((0, 3)) if raw == [] else _finite_array(raw, (-1, 3))
-    q = obj.get("q")
-    if flange is None or points is None or ("q" in obj and _finite_array(q, (6,)) is None):
+    keys = list(doc.keys())
+    if len(set(keys)) != len(keys) or "flange" not in keys or "points" not in keys:
         return None
-    t, sid = obj.get("t"), obj.get("id")
-    if (t is not None and not isinstance(t, str)) or (
-            sid is not None and not isinstance(sid, (int, str))):
+    flange = _doubles(doc["flange"], 6)
+    raw = doc["points"]
+    if not isinstance(raw, simdjson.Array) or flange is None:
         return None
-    extra = {k: v for k, v in obj.items() if k not in _SAMPLE_KEYS}
+    n = len(raw)
+    if n == 0:
+        points = np.zeros((0, 3))
+    else:
+        if not _is_n_by_3(line, n):
+            return None
+        points = np.frombuffer(raw.as_buffer(of_type="d"), dtype=float).reshape(n, 3)
+        if not np.isfinite(points).all():
+            return None
+    q = None
+    if "q" in keys:
+        q = _doubles(doc["q"], 6)
+        if q is None:
+            return None
+    t, sid = doc.get("t"), doc.get("id")
+    if (t is not None and not isinstance(t, str)) or (sid is not None and (
+            not isinstance(sid, (int, str)) or isinstance(sid, bool))):
+        return None
+    extra = {k: _plain(doc[k]) for k in keys if k not in _SAMPLE_KEYS}
     return Sample(Pose.from_ur(flange), points, None if q is None else [float(x) for x in q],
                   t, sid, extra)
+
+
+class QuickTier:
+    """The quick tier over the lines of one file (one simdjson parser, renewed after a line it
+    could not take, whose values a traceback may still hold)."""
+
+    def __init__(self):
+        self._parser = simdjson.Parser()
+
+    def sample(self, line: bytes) -> Sample | None:
+        """The line's sample, or None: the exact tier says what is wrong, or accepts it."""
+        try:
+            return _quick_sample(self._parser, line)
+        except (ValueError, TypeError, RuntimeError, KeyError):
+            self._parser = simdjson.Parser()
+            return None
+
+
+def _text(path: str, lineno: int, line: bytes) -> str:
+    try:
+        return line.decode("utf-8")
+    except UnicodeDecodeError:
+        raise DatasetError(path, lineno, None, "not UTF-8 text") from None
 
 
 def _loads(path: str, lineno: int, text: str) -> Any:
@@ -268,13 +328,8 @@ def read_dataset(path: str | Path) -> Dataset:
         raise DatasetError(path, None, None, "no such file") from None
     except OSError as e:
         raise DatasetError(path, None, None, f"cannot read: {e.strerror}") from None
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as e:
-        lineno = raw[:e.start].count(b"\n") + 1
-        raise DatasetError(path, lineno, None, "not UTF-8 text") from None
-    lines = text.split("\n")
-    ends_with_newline = text.endswith("\n")
+    lines = raw.split(b"\n")
+    ends_with_newline = raw.endswith(b"\n")
     numbered = [(i + 1, s) for i, s in enumerate(lines) if s.strip()]
     if not numbered:
         raise DatasetError(path, 1, None, "empty file: no header")
@@ -282,23 +337,21 @@ def read_dataset(path: str | Path) -> Dataset:
     if first_no != 1:
         raise DatasetError(path, 1, None, "line 1 must be the header")
     try:
-        header_obj = _loads(path, 1, first)
+        header_obj = _loads(path, 1, _text(path, 1, first))
     except json.JSONDecodeError as e:
         raise DatasetError(path, 1, None, f"not JSON ({e.msg}): not a cellcal dataset") from None
     header = _parse_header(path, header_obj)
     samples: list[Sample] = []
     warnings: list[str] = []
     last_no = numbered[-1][0]
+    quick_tier = QuickTier()
     for lineno, s in numbered[1:]:
-        try:
-            quick = _quick_sample(s, orjson.loads(s))
-        except orjson.JSONDecodeError:     # the exact tier says what is wrong, or accepts it
-            quick = None
+        quick = quick_tier.sample(s)
         if quick is not None:
             samples.append(quick)
             continue
         try:
-            obj = _loads(path, lineno, s)
+            obj = _loads(path, lineno, _text(path, lineno, s))
         except json.JSONDecodeError as e:
             if lineno == last_no and not ends_with_newline:
                 warnings.append(f"{path}, line {lineno}: cut off mid-write ({e.msg}); skipped")

@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from cellcal.dataset import _parse_sample, _quick_sample, read_dataset
+from cellcal.dataset import QuickTier, _parse_sample, read_dataset
 from cellcal.errors import DatasetError
 
 HEADER = {"format": "cellcal-dataset", "version": 1, "mount": "flange",
@@ -53,8 +53,13 @@ def test_quick_check_turns_down_what_the_exact_check_refuses():
     for text in ['{"flange": [0, 0, 0, 0, 0, 0], "points": [[true, 0, 0]]}',
                  '{"flange": [0, 0, 0, 0, 0, "0"], "points": []}',
                  '{"flange": [0, 0, 0, 0, 0, 0], "points": [[0, 0, 1e999]]}',
-                 '{"flange": [0, 0, 0, 0, 0, 0], "points": [[0, 0]]}']:
-        assert _quick_sample(text, json.loads(text)) is None
+                 '{"flange": [0, 0, 0, 0, 0, 0], "points": [[0, 0]]}',
+                 '{"flange": [0, 0, 0, 0, 0, 0], "points": [[0, 0], [0, 0, 0, 0]]}',
+                 '{"flange": [0, 0, 0, 0, 0, 0], "points": [[0, 0, 0], [[0], 0, 0]]}',
+                 '{"flange": [[0, 0], [], 0, 0, 0, 0], "points": []}',
+                 '{"flange": [0, 0, 0, 0, 0, 0], "points": [], "id": true}',
+                 '[{"flange": [0, 0, 0, 0, 0, 0], "points": []}]']:
+        assert QuickTier().sample(text.encode()) is None, text
 
 
 def test_quick_and_exact_checks_agree_on_good_lines():
@@ -66,7 +71,7 @@ def test_quick_and_exact_checks_agree_on_good_lines():
         if n == 5:
             obj["points"] = [[1, 2, 3]] * 5          # integers are numbers too
         text = json.dumps(obj)
-        quick, exact = _quick_sample(text, obj), _parse_sample("f", 2, obj)
+        quick, exact = QuickTier().sample(text.encode()), _parse_sample("f", 2, obj)
         assert quick is not None
         assert quick.points.shape == exact.points.shape == (n, 3)
         assert quick.points.dtype == exact.points.dtype == float
@@ -81,3 +86,14 @@ def test_a_line_with_true_elsewhere_is_read_exactly(tmp_path):
     line = json.dumps({**GOOD, "settled": True})
     ds = read_lines(tmp_path, line)
     assert ds.samples[0].extra == {"settled": True} and ds.samples[0].points.shape == (2, 3)
+
+
+@pytest.mark.parametrize("bad", [b'{"flange": [0, 0, 0, 0, 0, 0], "points": [], "t": "\xff"}',
+                                 b'\xfe{"flange": [0, 0, 0, 0, 0, 0], "points": []}'])
+def test_a_line_that_is_not_utf8_is_named(tmp_path, bad):
+    p = tmp_path / "d.jsonl"
+    good = json.dumps(GOOD).encode()
+    p.write_bytes(b"\n".join([json.dumps(HEADER).encode(), good, bad, good]) + b"\n")
+    with pytest.raises(DatasetError) as e:
+        read_dataset(p)
+    assert e.value.line == 3 and "not UTF-8" in str(e.value)
