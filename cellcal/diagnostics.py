@@ -36,27 +36,30 @@ def residual_patterns(problem: Problem, batch: Batch, state: State, noise, inlie
         return []
     lin = linearize(problem, batch, state, jacobian=False)
     robot_var = np.maximum(lin.variance(noise) - noise.sensor_m ** 2, 0.0)
+    w = (inliers & batch.mask).astype(float)                     # (n, m) 1 for inliers
+    cnt = w.sum(axis=1)
+    rows = np.flatnonzero(cnt >= 10)
+    if not len(rows):
+        return []
+    w, cnt, r = w[rows], cnt[rows], lin.r[rows]
+    axes = [0, 1] if problem.sensor_kind == "cloud" else [0]
+    X = batch.p_s[rows][:, :, axes]                              # (k, m, a) along the stripe
+    # per pose: r regressed on a straight trend in X, everything centred on the inliers' means
+    Xc = X - np.einsum("km,kma->ka", w, X)[:, None, :] / cnt[:, None, None]
+    rc = r - np.einsum("km,km->k", w, r)[:, None] / cnt[:, None]
+    Sxx = np.einsum("km,kma,kmb->kab", w, Xc, Xc)
+    Sxr = np.einsum("km,kma,km->ka", w, Xc, rc)
+    explained = np.einsum("ka,kab,kb->k", Sxr, np.linalg.pinv(Sxx), Sxr)
+    tot = np.einsum("km,km->k", w, rc * rc)
+    share = np.where(tot > 0, explained / np.where(tot > 0, tot, 1.0), 0.0)
+    size = np.sqrt(np.maximum(explained, 0.0) / cnt)
+    allowed = np.sqrt(np.einsum("km,km->k", w, robot_var[rows]) / cnt
+                      + noise.sensor_m ** 2 / cnt)
     out = []
-    r = lin.r
-    for k in range(len(batch.A_R)):
-        m = inliers[k] & batch.mask[k]
-        if m.sum() < 10:
-            continue
-        p = batch.p_s[k, m]
-        X = np.column_stack([np.ones(len(p)), p[:, 0]] + ([p[:, 1]] if problem.sensor_kind
-                                                           == "cloud" else []))
-        X[:, 1:] -= X[:, 1:].mean(axis=0)
-        rk = r[k, m]
-        coef, *_ = np.linalg.lstsq(X, rk, rcond=None)
-        trend = X[:, 1:] @ coef[1:]
-        tot = float(np.sum((rk - rk.mean()) ** 2))
-        share = float(np.sum(trend ** 2) / tot) if tot > 0 else 0.0
-        allowed = np.sqrt(float(np.mean(robot_var[k, m])) + noise.sensor_m ** 2 / len(p))
-        size = float(np.sqrt(np.mean(trend ** 2)))
-        if share > TREND_SHARE and size > TREND_EXCESS * allowed:
-            i = int(batch.pose_index[k])
-            out.append({"id": _ids(dataset, [i])[0], "trend_share": share,
-                        "trend_rms_m": size, "allowed_m": allowed})
+    for k in np.flatnonzero((share > TREND_SHARE) & (size > TREND_EXCESS * allowed)):
+        i = int(batch.pose_index[rows[k]])
+        out.append({"id": _ids(dataset, [i])[0], "trend_share": float(share[k]),
+                    "trend_rms_m": float(size[k]), "allowed_m": float(allowed[k])})
     return out
 
 

@@ -241,6 +241,43 @@ def _fit_pose(model: _Model, p: np.ndarray, rng: np.random.Generator, floor_m: f
     return inl, sigma, _params(best), model.distances(best, q)[0]
 
 
+def _clean_flat(model: _Model, P: np.ndarray, floor_m: float):
+    """The clean-pose test of ``_fit_pose`` for lines and planes, batched over poses with the
+    same number of points ``P (k, n, 3)``: (clean (k,) bool, distances (k, n), sigma (k,),
+    normals (k, dim), offsets (k,)). A pose not clean goes through the search one by one."""
+    q = P[:, :, [0, 2]] if model.shape == "line" else P
+    c = q.mean(axis=1)
+    X = q - c[:, None, :]
+    _, V = np.linalg.eigh(np.einsum("kni,knj->kij", X, X))
+    n = V[:, :, 0]                                      # the direction of least spread
+    d = np.abs(np.einsum("kni,ki->kn", X, n))
+    s0 = 1.4826 * np.median(d, axis=1)
+    thr = np.maximum(K_SIGMA * s0, floor_m)
+    first = max(FIRST_THRESHOLD_M, 5 * floor_m)
+    clean = (thr <= first) & ((d <= thr[:, None]).mean(axis=1) > 0.995) & \
+        np.all(np.isfinite(n), axis=1)
+    return clean, d, s0, n, np.einsum("ki,ki->k", n, c)
+
+
+def _clean_poses(model: _Model | None, points: list[np.ndarray], floor_m: float) -> dict:
+    """{pose index: (inliers, sigma, params, distances)} of the poses the batched clean test
+    accepts (lines and planes only)."""
+    out: dict = {}
+    if model is None or model.shape not in ("line", "plane"):
+        return out
+    by_count: dict[int, list[int]] = {}
+    for i, p in enumerate(points):
+        if len(p) >= 2 * model.k + 4:
+            by_count.setdefault(len(p), []).append(i)
+    for idx in by_count.values():
+        clean, d, s0, n, o = _clean_flat(model, np.stack([points[i] for i in idx]), floor_m)
+        thr = np.maximum(K_SIGMA * s0, floor_m)
+        for k in np.flatnonzero(clean):
+            out[idx[k]] = (d[k] <= thr[k], float(s0[k]),
+                           {"n": n[k].tolist(), "o": float(o[k])}, d[k])
+    return out
+
+
 def _params(h: dict) -> dict:
     return {k: v[0].tolist() if np.ndim(v[0]) else float(v[0]) for k, v in h.items()}
 
@@ -259,15 +296,17 @@ def segment(samples, sensor_kind: str, reference, noise_floor_m: float | None = 
     floor = max(FLOOR_M, 4 * (noise_floor_m or 0.0))
     rng = np.random.default_rng(seed)
     out = []
+    points = [np.asarray(s.points, dtype=float).reshape(-1, 3) for s in samples]
+    clean = _clean_poses(model, points, floor)
     for i, s in enumerate(samples):
-        p = np.asarray(s.points, dtype=float).reshape(-1, 3)
+        p = points[i]
         sid = s.id if s.id is not None else i
         n = len(p)
         if model is None or n < 2 * model.k + 4:
             out.append(PoseShape(i, sid, shape, n > 0, np.ones(n, bool),
                                  reason="" if n else "no points"))
             continue
-        fit = _fit_pose(model, p, rng, floor)
+        fit = clean[i] if i in clean else _fit_pose(model, p, rng, floor)
         if fit is None:
             out.append(PoseShape(i, sid, shape, False, np.zeros(n, bool),
                                  reason=f"no {shape} found in its {n} points"))

@@ -146,3 +146,4 @@ def test_neighbours_of_held_directions_account_for_them():
     z = np.array(zs)
     assert np.isfinite(z[:, 3:6]).any(axis=1).all()    # some rotation keeps a one-sigma
     assert np.nanmax(z) < 5.0                          # issue: 26-30 sigma before
+
