@@ -47,6 +47,10 @@ def _woodbury(Z: np.ndarray, P: int, noise: NoiseModel):
 
 def normal_equations(Z: np.ndarray, P: int, noise: NoiseModel) -> NormalEquations:
     """GLS normal equations from the per-pose grams (weights already in ``Z``)."""
+    if noise.robot_position_m == 0 and noise.robot_orientation_rad == 0:
+        # plain per-point weights: Sigma^-1 = D^-1, nothing per pose to solve
+        S = Z.sum(axis=0)
+        return NormalEquations(S[1:1 + P, 1:1 + P], S[1:1 + P, 0], float(S[0, 0]))
     K, B, e = _woodbury(Z, P, noise)
     sol = np.linalg.solve(K, np.concatenate([B.transpose(0, 2, 1), e[..., None]], axis=-1))
     KB, Ke = sol[..., :-1], sol[..., -1]

@@ -31,7 +31,7 @@ class DenseLinearization:
 
     def variance(self, noise: NoiseModel) -> np.ndarray:
         Gs = self.C[..., 1 + self.P:] * noise.robot_sqrt_cov
-        return noise.sensor_m ** 2 + np.einsum("nmk,nmk->nm", Gs, Gs, optimize=True)
+        return noise.sensor_m ** 2 + (Gs * Gs).sum(axis=-1)
 
     def grams(self, dinv: np.ndarray) -> np.ndarray:
         Cd = self.C * dinv[..., None]

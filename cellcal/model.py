@@ -19,6 +19,7 @@ The robot's error is a right perturbation of the flange pose, ``T_base_flange @ 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -68,9 +69,9 @@ class Problem:
     def all_names(self) -> list[str]:
         return ["x", "y", "z", "rx", "ry", "rz"] + self.reference_names
 
-    @property
+    @cached_property
     def free(self) -> np.ndarray:
-        """Indices into ``all_names`` of the freed parameters."""
+        """Indices into ``all_names`` of the freed parameters (read-only)."""
         idx = []
         if "position" not in self.hold:
             idx += [0, 1, 2]
@@ -78,9 +79,11 @@ class Problem:
             idx += [3, 4, 5]
         if "reference" not in self.hold:
             idx += list(range(6, len(self.all_names)))
-        return np.array(idx, dtype=int)
+        out = np.array(idx, dtype=int)
+        out.flags.writeable = False
+        return out
 
-    @property
+    @cached_property
     def n_params(self) -> int:
         return len(self.free)
 
@@ -170,13 +173,16 @@ def points_in_reference_frame(batch: Batch, X: Pose) -> np.ndarray:
 
 def residuals(batch: Batch, state: State) -> np.ndarray:
     """Signed point-to-surface distances (n, m), m; padded entries are 0."""
-    p = points_in_reference_frame(batch, state.X)
     ref = state.reference
+    X = state.X
     if isinstance(ref, Plane):
-        r = p @ ref.normal - ref.offset
-    else:
-        r = np.sqrt(np.einsum("nmi,nmi->nm", p - ref.center, p - ref.center)) - ref.radius
-    return r * batch.mask
+        # n . (A (R p + t) + a) - d, folded per pose: (R^T A^T n) . p + const
+        An = np.einsum("nji,j->ni", batch.A_R, ref.normal)            # A^T n, (n,3)
+        v = An @ X.R                                                  # R^T A^T n
+        c = An @ X.t + batch.A_t @ ref.normal - ref.offset
+        return (np.einsum("nmi,ni->nm", batch.p_s, v) + c[:, None]) * batch.mask
+    d = points_in_reference_frame(batch, X) - ref.center
+    return (np.sqrt(np.einsum("nmi,nmi->nm", d, d)) - ref.radius) * batch.mask
 
 
 def evaluate(problem: Problem, batch: Batch, state: State, with_noise_jacobian: bool = True,

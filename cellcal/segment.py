@@ -21,6 +21,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from cellcal.stats import median
+
 N_HYPOTHESES = 600          # minimal samples per pose (99 % success at 20 % inliers for 3-point)
 SCORE_POINTS = 400          # points used to score hypotheses (all are classified at the end)
 FLOOR_M = 2e-5              # inlier threshold never below 20 um
@@ -187,7 +189,20 @@ class _Model:
         return True
 
 
-def _fit_pose(model: _Model, p: np.ndarray, rng: np.random.Generator, floor_m: float):
+class _LazyRng:
+    """``np.random.default_rng(seed)``, made on first use: a clean dataset never imports
+    ``numpy.random`` (about 40 ms at start-up)."""
+
+    def __init__(self, seed: int):
+        self.seed, self._rng = seed, None
+
+    def __getattr__(self, name):
+        if self._rng is None:
+            self._rng = np.random.default_rng(self.seed)
+        return getattr(self._rng, name)
+
+
+def _fit_pose(model: _Model, p: np.ndarray, rng, floor_m: float):
     """(inliers bool (n,), sigma, params) or None when no shape is found."""
     q = model.coords(p)
     n = len(q)
@@ -198,7 +213,7 @@ def _fit_pose(model: _Model, p: np.ndarray, rng: np.random.Generator, floor_m: f
     # a clean pose needs no search: the least-squares shape already explains nearly all
     h0 = model.refit(q)
     d0 = model.distances(h0, q)[0]
-    s0 = 1.4826 * float(np.median(d0))
+    s0 = 1.4826 * float(median(d0))
     thr0 = max(K_SIGMA * s0, floor_m)
     if thr0 <= first and model.valid(h0, q)[0] and np.mean(d0 <= thr0) > 0.995:
         return d0 <= thr0, s0, _params(h0), d0
@@ -223,14 +238,14 @@ def _fit_pose(model: _Model, p: np.ndarray, rng: np.random.Generator, floor_m: f
     d = model.distances(best, q)[0]
     inl = d <= first
     if inl.any():               # the hypothesis' own spread first: arc ends have leverage
-        inl = d <= max(K_SIGMA * 1.4826 * float(np.median(d[inl])), floor_m)
+        inl = d <= max(K_SIGMA * 1.4826 * float(median(d[inl])), floor_m)
     sigma = float("nan")
     for _ in range(8):
         if inl.sum() < model.k + 2:
             return None
         best = model.refit(q[inl])
         d = model.distances(best, q)[0]
-        sigma = 1.4826 * float(np.median(d[inl]))
+        sigma = 1.4826 * float(median(d[inl]))
         thr = max(K_SIGMA * sigma, floor_m)
         new = d <= thr
         if np.array_equal(new, inl):
@@ -251,7 +266,7 @@ def _clean_flat(model: _Model, P: np.ndarray, floor_m: float):
     _, V = np.linalg.eigh(np.einsum("kni,knj->kij", X, X))
     n = V[:, :, 0]                                      # the direction of least spread
     d = np.abs(np.einsum("kni,ki->kn", X, n))
-    s0 = 1.4826 * np.median(d, axis=1)
+    s0 = 1.4826 * median(d, axis=1)
     thr = np.maximum(K_SIGMA * s0, floor_m)
     first = max(FIRST_THRESHOLD_M, 5 * floor_m)
     clean = (thr <= first) & ((d <= thr[:, None]).mean(axis=1) > 0.995) & \
@@ -294,7 +309,7 @@ def segment(samples, sensor_kind: str, reference, noise_floor_m: float | None = 
         shape = "none"                         # a fixed point: nothing to segment per pose
     model = None if shape == "none" else _Model(shape, radius, known)
     floor = max(FLOOR_M, 4 * (noise_floor_m or 0.0))
-    rng = np.random.default_rng(seed)
+    rng = _LazyRng(seed)
     out = []
     points = [np.asarray(s.points, dtype=float).reshape(-1, 3) for s in samples]
     clean = _clean_poses(model, points, floor)
@@ -323,7 +338,7 @@ def segment(samples, sensor_kind: str, reference, noise_floor_m: float | None = 
     sig = [o.sigma_m for o in out if o.found and o.distances is not None and
            np.isfinite(o.sigma_m)]
     if sig:
-        pooled = float(np.median(sig))
+        pooled = float(median(sig))
         for o in out:
             if o.found and o.distances is not None:
                 o.inliers = o.inliers | (o.distances <= max(K_SIGMA * pooled, floor))

@@ -25,6 +25,7 @@ from cellcal.observability import STD_LIMIT_M, Observability, analyse
 from cellcal.result import SolveResult
 from cellcal.roebrock import solve_roebrock
 from cellcal.segment import centre_sensor, segment
+from cellcal.stats import median
 from cellcal.starts import global_candidates, sphere_centre_starts
 from cellcal.diagnostics import finish_diagnostics
 from cellcal.empirical import jackknife
@@ -61,7 +62,7 @@ def _reestimate(problem, batch, lin, noise: NoiseModel) -> NoiseModel:
     and shrink the estimate further)."""
     var = lin.variance(noise)
     z = gls.standardized(lin.r, var, batch.mask)
-    med = float(np.median(np.abs(z[batch.mask]))) if batch.mask.any() else 0.0
+    med = float(median(np.abs(z[batch.mask]))) if batch.mask.any() else 0.0
     if med > 0.6745:
         z = z * (0.6745 / med)
     inliers = gls.robust_weights(z, batch.mask, "tukey") > 0
@@ -129,13 +130,13 @@ def _lm(problem: Problem, batch: Batch, state: State, noise: NoiseModel, estimat
 
 
 def _fit(problem, batch, state, noise, estimate, max_iter=60, loss0="huber",
-         search: bool = False) -> LocalFit:
+         search: bool = False, stall: bool | None = None) -> LocalFit:
     """A local solve from ``state``, then the final noise estimate and covariance.
     ``loss0="tukey"`` skips the Huber stage (a start already at a minimum); ``search``: a
-    start being compared with others (looser convergence, a crawl stops it)."""
+    start being compared with others (looser convergence, and ``stall``: a crawl stops it)."""
     state, noise, history, iterations, conv = _lm(
         problem, batch, state, noise, estimate, max_iter, step_tol=0.5 if search else 0.05,
-        loss0=loss0, stall_rel=1e-3 if search else 0.0)
+        loss0=loss0, stall_rel=1e-3 if (search if stall is None else stall) else 0.0)
     lin = linearize(problem, batch, state)
     if estimate:
         noise = _reestimate(problem, batch, lin, noise)
@@ -148,17 +149,25 @@ def _fit(problem, batch, state, noise, estimate, max_iter=60, loss0="huber",
     return LocalFit(state, w, noise, obs, ne.cost, iterations, conv, history)
 
 
+def _spread_rows(n: int, k: int) -> np.ndarray:
+    """At most ``k`` row indices spread evenly over ``n`` (sorted, distinct)."""
+    return np.arange(n) if n <= k else np.linspace(0, n - 1, k).round().astype(int)
+
+
 def characteristic_lengths(problem: Problem, batch: Batch, state: State) -> np.ndarray:
     """Metres per unit of each freed parameter: the points' typical distance from the sensor
     for its rotations, from the reference frame's origin for a plane's tilt; 1 for lengths."""
     L = np.ones(len(problem.all_names))
-    rows = np.unique(np.linspace(0, len(batch.A_R) - 1, 200).round().astype(int))
-    batch = batch.subset(rows, 50)
-    pts = batch.p_s[batch.mask]
-    L[3:6] = max(float(np.median(np.linalg.norm(pts, axis=1))), 1e-3)
+    cached = getattr(batch, "_length_sample", None)       # (a few poses' points, sensor part)
+    if cached is None:
+        rows = _spread_rows(len(batch.A_R), 200)
+        few = batch.subset(rows, 50)
+        cached = few, max(float(median(np.linalg.norm(few.p_s[few.mask], axis=1))), 1e-3)
+        batch._length_sample = cached
+    batch, L[3:6] = cached
     if problem.reference_kind == "plane":
         p_ref = points_in_reference_frame(batch, state.X)[batch.mask]
-        L[6:8] = max(float(np.median(np.linalg.norm(p_ref, axis=1))), 1e-3)
+        L[6:8] = max(float(median(np.linalg.norm(p_ref, axis=1))), 1e-3)
     return L[problem.free]
 
 
@@ -176,7 +185,8 @@ def plausible(fit: LocalFit, batch: Batch, expected: NoiseModel,
 
 AMBIGUITY_RATIO = 1.25    # a distinct solution whose robust score is within this factor
 CLUTTER_LIMIT = 0.85      # more than this share of all points rejected: exit 5, mostly clutter
-START_POINTS = 150        # points per pose used while comparing starts
+START_POINTS = 150        # points per pose used while comparing starts ...
+START_TOTAL = 30000       # ... and choosing the weights, at most this many in all (>= 20 a pose)
 
 
 class ClutterError(SolveError):
@@ -300,20 +310,26 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
                            f"{shapes[0].shape if shapes else 'surface'} (all {len(skipped)} "
                            "poses left out)")
     state0 = State(header.initial, header.reference)
-    sub = batch if batch.mask.shape[1] <= START_POINTS else \
-        batch.subset(np.arange(len(batch.A_R)), START_POINTS)
+    per_pose = int(np.clip(START_TOTAL // max(len(batch.A_R), 1), 20, START_POINTS))
+    sub = batch if batch.mask.shape[1] <= per_pose else \
+        batch.subset(np.arange(len(batch.A_R)), per_pose)
     # the search uses plain per-point weights (one objective for every start, scored alike)
     search = prior if fixed else NoiseModel(float(np.hypot(prior.sensor_m,
                                                            prior.robot_position_m)), 0.0, 0.0)
-    cands = [Candidate(lbl, _fit(problem, sub, st, search, estimate, max_iter=30, search=True))
-             for lbl, st in _starts(problem, batch, state0, shapes, header)]
+    starts = _starts(problem, batch, state0, shapes, header)
+    # one start: its fit, when it converges, is the plain (or given-noise) fit itself
+    one = len(starts) == 1 and not global_start
+    cands = [Candidate(lbl, _fit(problem, sub, st, search, estimate, max_iter=30,
+                                 search=not one, stall=True)) for lbl, st in starts]
     _score_all(cands, sub)
     best = min(cands, key=lambda c: c.score)
     used_global = False
-    shape_sigma = float(np.nanmedian([sh.sigma_m for sh in shapes if sh.found])) \
-        if shapes and any(sh.found and np.isfinite(sh.sigma_m) for sh in shapes) else 0.0
+    sigmas = [sh.sigma_m for sh in shapes or [] if sh.found and np.isfinite(sh.sigma_m)]
+    shape_sigma = float(median(sigmas)) if sigmas else 0.0
+    single = one and best.fit.converged
     if global_start or (global_start is None and not plausible(best.fit, sub, prior,
                                                                shape_sigma)):
+        single = False
         for st in global_candidates(problem, sub, state0):
             cands.append(Candidate("orientation search", _fit(problem, sub, st, search,
                                                               estimate, 30, search=True)))
@@ -323,9 +339,11 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
     # the weights are chosen on the subsample, then the chosen fit is polished on all points
     fits = {}
     if fixed:
-        fits["given"] = _fit(problem, sub, best.fit.state, prior, False, loss0="tukey")
+        fits["given"] = best.fit if single else \
+            _fit(problem, sub, best.fit.state, prior, False, loss0="tukey")
     else:
-        fits["plain"] = _fit(problem, sub, best.fit.state, best.fit.noise, True, loss0="tukey")
+        fits["plain"] = best.fit if single else \
+            _fit(problem, sub, best.fit.state, best.fit.noise, True, loss0="tukey")
         if weights != "plain":
             model_prior = stated or NoiseModel()
             model_prior = NoiseModel(max(model_prior.sensor_m, 1e-9),
