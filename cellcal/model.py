@@ -165,10 +165,22 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
+def _parent_and_reference(batch: Batch, X: Pose) -> tuple[np.ndarray, np.ndarray]:
+    """(``q = X @ p_sensor`` in the parent frame of X, ``p_ref = A_i @ q``), both (n, m, 3).
+    Contiguous transposes: numpy's matmul on a transposed view is several times slower."""
+    q = batch.p_s @ np.ascontiguousarray(X.R.T)
+    q += X.t
+    A_RT = getattr(batch, "_A_RT", None)
+    if A_RT is None:
+        A_RT = batch._A_RT = np.ascontiguousarray(batch.A_R.transpose(0, 2, 1))
+    p = np.matmul(q, A_RT)
+    p += batch.A_t[:, None, :]
+    return q, p
+
+
 def points_in_reference_frame(batch: Batch, X: Pose) -> np.ndarray:
     """``p_ref = A_i @ X @ p_sensor`` for every point, (n, m, 3); padded entries are junk."""
-    q = batch.p_s @ X.R.T + X.t                      # in the parent frame of X
-    return np.matmul(q, batch.A_R.transpose(0, 2, 1)) + batch.A_t[:, None, :]
+    return _parent_and_reference(batch, X)[1]
 
 
 def residuals(batch: Batch, state: State) -> np.ndarray:
@@ -191,8 +203,7 @@ def evaluate(problem: Problem, batch: Batch, state: State, with_noise_jacobian: 
     parameters and, optionally, ``G (n,m,6)``: the residuals' derivative by the robot's flange
     error ``delta``. ``J`` and ``G`` are junk at padded entries: weight them by the mask."""
     X, ref = state.X, state.reference
-    q = batch.p_s @ X.R.T + X.t                                       # (n,m,3) parent of X
-    p = np.matmul(q, batch.A_R.transpose(0, 2, 1)) + batch.A_t[:, None, :]
+    q, p = _parent_and_reference(batch, X)                            # (n,m,3) each
     plane = isinstance(ref, Plane)
     if plane:
         r = (p @ ref.normal - ref.offset) * batch.mask

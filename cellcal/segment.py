@@ -67,11 +67,20 @@ def _circles(P: np.ndarray):
     return cen, np.linalg.norm(a - cen, axis=1)
 
 
+def _lsq(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Least squares ``A x = b`` for a tall, narrow ``A`` by its normal equations (a few
+    columns: far cheaper than an SVD of all rows); ``lstsq`` when they are singular."""
+    try:
+        return np.linalg.solve(A.T @ A, A.T @ b)
+    except np.linalg.LinAlgError:
+        return np.linalg.lstsq(A, b, rcond=None)[0]
+
+
 def _circle_lsq(q: np.ndarray, max_radius: float | None = None):
     """Algebraic (Kasa) circle fit then a few Gauss-Newton steps on geometric distances; a
     radius above ``max_radius`` is fixed there and the centre re-fitted."""
     A = np.hstack([2 * q, np.ones((len(q), 1))])
-    sol, *_ = np.linalg.lstsq(A, (q ** 2).sum(1), rcond=None)
+    sol = _lsq(A, (q ** 2).sum(1))
     c = sol[:2]
     r = float(np.sqrt(max(sol[2] + c @ c, 1e-18)))
     for _ in range(5):
@@ -79,7 +88,7 @@ def _circle_lsq(q: np.ndarray, max_radius: float | None = None):
         dist = np.linalg.norm(d, axis=1)
         u = d / np.maximum(dist, 1e-15)[:, None]
         J = np.hstack([-u, -np.ones((len(q), 1))])
-        step, *_ = np.linalg.lstsq(J, -(dist - r), rcond=None)
+        step = _lsq(J, -(dist - r))
         c, r = c + step[:2], r + step[2]
     if max_radius is not None and abs(r) > max_radius:
         r = max_radius
@@ -87,7 +96,7 @@ def _circle_lsq(q: np.ndarray, max_radius: float | None = None):
             d = q - c
             dist = np.linalg.norm(d, axis=1)
             u = d / np.maximum(dist, 1e-15)[:, None]
-            step, *_ = np.linalg.lstsq(-u, -(dist - r), rcond=None)
+            step = _lsq(-u, -(dist - r))
             c = c + step
     return c, abs(float(r))
 
@@ -100,7 +109,7 @@ def _plane_lsq(p: np.ndarray):
 
 def _sphere_lsq(p: np.ndarray, radius: float | None):
     A = np.hstack([2 * p, np.ones((len(p), 1))])
-    sol, *_ = np.linalg.lstsq(A, (p ** 2).sum(1), rcond=None)
+    sol = _lsq(A, (p ** 2).sum(1))
     c = sol[:3]
     r = float(np.sqrt(max(sol[3] + c @ c, 1e-18)))
     for _ in range(5):
@@ -109,10 +118,10 @@ def _sphere_lsq(p: np.ndarray, radius: float | None):
         u = d / np.maximum(dist, 1e-15)[:, None]
         if radius is None:
             J = np.hstack([-u, -np.ones((len(p), 1))])
-            step, *_ = np.linalg.lstsq(J, -(dist - r), rcond=None)
+            step = _lsq(J, -(dist - r))
             c, r = c + step[:3], r + step[3]
         else:
-            step, *_ = np.linalg.lstsq(-u, -(dist - radius), rcond=None)
+            step = _lsq(-u, -(dist - radius))
             c, r = c + step, radius
     return c, abs(float(r))
 
@@ -189,6 +198,19 @@ class _Model:
         return True
 
 
+CHUNK = 100                 # hypotheses drawn at a time, until enough for the share found
+
+
+def _needed(share: float, k: int, confidence: float = 0.99) -> int:
+    """Minimal samples for ``confidence`` that one was all inliers at inlier ``share``."""
+    p = share ** k
+    if p <= 0:
+        return N_HYPOTHESES
+    if p >= 1:
+        return CHUNK
+    return int(np.ceil(np.log(1 - confidence) / np.log(1 - p)))
+
+
 class _LazyRng:
     """``np.random.default_rng(seed)``, made on first use: a clean dataset never imports
     ``numpy.random`` (about 40 ms at start-up)."""
@@ -217,23 +239,28 @@ def _fit_pose(model: _Model, p: np.ndarray, rng, floor_m: float):
     thr0 = max(K_SIGMA * s0, floor_m)
     if thr0 <= first and model.valid(h0, q)[0] and np.mean(d0 <= thr0) > 0.995:
         return d0 <= thr0, s0, _params(h0), d0
-    best = None
-    if best is None:
-        if len(qs) < model.k:
-            return None
-        idx = rng.integers(0, len(qs), (N_HYPOTHESES, model.k))
+    if len(qs) < model.k:
+        return None
+    best, best_cost, tried = None, np.inf, 0
+    while tried < min(N_HYPOTHESES, _needed(best_share if best else 0.0, model.k)):
+        idx = rng.integers(0, len(qs), (CHUNK, model.k))
+        tried += CHUNK
         srt = np.sort(idx, axis=1)
         idx = idx[(np.diff(srt, axis=1) > 0).all(axis=1)]          # distinct points only
         h = model.hypotheses(qs, idx)
         ok = model.valid(h, qs)
         if not ok.any():
-            return None
+            continue
         h = {k: v[ok] for k, v in h.items()}
         D = model.distances(h, qs)
         # MSAC: truncated quadratic cost, not a bare count (prefers the tighter fit)
-        cost = np.minimum(D, first) ** 2
-        k = int(np.argmin(cost.sum(1)))
-        best = {kk: v[k:k + 1] for kk, v in h.items()}
+        cost = (np.minimum(D, first) ** 2).sum(1)
+        k = int(np.argmin(cost))
+        if cost[k] < best_cost:
+            best_cost, best = cost[k], {kk: v[k:k + 1] for kk, v in h.items()}
+            best_share = float(np.mean(D[k] <= first))
+    if best is None:
+        return None
     # refine: least squares on the inliers, threshold from their own spread, twice
     d = model.distances(best, q)[0]
     inl = d <= first

@@ -43,6 +43,13 @@ class LocalFit:
     iterations: int
     converged: bool
     history: list[float]
+    lin: object = None          # the linearisation at ``state`` on the batch fitted
+
+    def linearization(self, problem: Problem, batch: Batch):
+        """The fit's own linearisation when ``batch`` is the one it ran on, else a new one."""
+        if self.lin is not None and self.lin.batch is batch:
+            return self.lin
+        return linearize(problem, batch, self.state)
 
 
 MODEL_MARGIN = 0.90      # plain weights are chosen when they predict held-out poses 10 % better
@@ -146,7 +153,7 @@ def _fit(problem, batch, state, noise, estimate, max_iter=60, loss0="huber",
                               noise)
     obs = analyse(ne.H, problem, characteristic_lengths(problem, batch, state), STD_LIMIT_M,
                   held_prior_m=STD_LIMIT_M)
-    return LocalFit(state, w, noise, obs, ne.cost, iterations, conv, history)
+    return LocalFit(state, w, noise, obs, ne.cost, iterations, conv, history, lin)
 
 
 def _spread_rows(n: int, k: int) -> np.ndarray:
@@ -433,7 +440,7 @@ def _sandwich(problem, batch, fit: LocalFit, model: NoiseModel) -> Observability
     (``Sigma_i`` the model's covariance of pose i, ``W`` the plain weights), on the observable
     subspace; the held and unobservable components keep a None std."""
     P = problem.n_params
-    lin = linearize(problem, batch, fit.state)
+    lin = fit.linearization(problem, batch)
     hard = np.where(batch.mask, fit.weights > 0, False).astype(float)
     Z = lin.grams(hard)
     s2 = max(fit.noise.sensor_m, 1e-12) ** 2
@@ -456,7 +463,7 @@ def _jackknife_of(problem, batch, f: LocalFit, inliers: np.ndarray | None = None
     judges both on the same points."""
     P = problem.n_params
     hard = (f.weights > 0) if inliers is None else inliers
-    return jackknife(linearize(problem, batch, f.state), hard.astype(float),
+    return jackknife(f.linearization(problem, batch), hard.astype(float),
                      batch.mask, f.noise, P, _observable_basis(f.obs, P))
 
 
