@@ -9,12 +9,15 @@
   stripe (sensor x; for a cloud x and y) explains, and whether that trend is larger than the
   noise model's robot part allows. A trend in most poses points to a wrong sensor model (a scale
   error or a tilt of the laser plane). Units m.
+* Sensor distortions: a scale or shear of the sensor's points shared by every pose, tested
+  against the per-pose noise model (``cellcal.distortion``).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from cellcal.distortion import sensor_distortions
 from cellcal.linearization import linearize
 from cellcal.model import Batch, Problem, State
 
@@ -96,6 +99,20 @@ def finish_diagnostics(res, problem: Problem, batch: Batch, n_total: int, shapes
         res.residual_patterns = residual_patterns(problem, batch, State(res.sensor_pose,
                                                                         res.reference),
                                                   noise, inl, dataset)
+        res.sensor_distortions = sensor_distortions(
+            problem, batch, State(res.sensor_pose, res.reference), noise, inl,
+            res.std_position_larger + res.std_orientation_larger) if inl is not None else []
+        for d in res.sensor_distortions:
+            sh = d["shift"]
+            pos = max((abs(v) for v in sh[:3] if v is not None), default=0.0)
+            rot = max((abs(v) for v in sh[3:] if v is not None), default=0.0)
+            res.warnings.append(
+                f"the sensor model looks wrong: {d['name']} of about {-d['amplitude']:+.2%} "
+                f"({d['z']:.0f} sigma), the same in every pose, which robot noise does not "
+                f"explain; it accounts for {d['rms_explained']:.0%} of the residuals' rms, and "
+                f"allowing for it moves the result by up to {pos * 1e3:.3f} mm / "
+                f"{np.degrees(rot):.3f} deg ({d['shift_sigmas']:.1f} times its one-sigma): "
+                "check the sensor's own calibration before trusting this result")
         n_rows = len(batch.A_R)
         if n_rows >= 3 and len(res.residual_patterns) >= max(2, n_rows // 2):
             along = "along the stripe" if problem.sensor_kind == "stripe" else "across the image"

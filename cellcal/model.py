@@ -197,6 +197,19 @@ def residuals(batch: Batch, state: State) -> np.ndarray:
     return (np.sqrt(np.einsum("nmi,nmi->nm", d, d)) - ref.radius) * batch.mask
 
 
+def point_gradient_sensor(batch: Batch, state: State) -> np.ndarray:
+    """``d r / d p_sensor`` of every point (n, m, 3): how a residual moves with the point the
+    sensor reported."""
+    X, ref = state.X, state.reference
+    if isinstance(ref, Plane):
+        g_parent = (ref.normal @ batch.A_R)[:, None, :]
+        return np.broadcast_to(g_parent @ X.R, batch.p_s.shape)
+    _, p = _parent_and_reference(batch, X)
+    diff = p - ref.center
+    grad = diff / np.maximum(np.sqrt(np.einsum("nmi,nmi->nm", diff, diff)), 1e-12)[..., None]
+    return np.matmul(grad, batch.A_R) @ X.R
+
+
 def evaluate(problem: Problem, batch: Batch, state: State, with_noise_jacobian: bool = True,
              with_jacobian: bool = True):
     """Residuals ``r (n,m)`` (0 where padded), Jacobian ``J (n,m,P)`` over the freed

@@ -44,7 +44,8 @@ class SolveResult:
     rejected_segmentation: int = 0
     skipped_poses: list = field(default_factory=list)     # [{"id", "reason"}]
     silent_poses: list = field(default_factory=list)      # ids of poses left with no inlier
-    residual_patterns: list = field(default_factory=list)  # [{"id", "trend_share", "slope"}]
+    residual_patterns: list = field(default_factory=list)  # [{"id", "trend_share", ...}]
+    sensor_distortions: list = field(default_factory=list)  # [{"name", "amplitude", ...}]
     noise_check: dict | None = None
     prediction_error: dict | None = None
     weights: str = "model"
@@ -99,6 +100,7 @@ class SolveResult:
             "skipped_poses": self.skipped_poses,
             "silent_poses": self.silent_poses,
             "residual_patterns": self.residual_patterns,
+            "sensor_distortions": self.sensor_distortions,
             "warnings": list(self.warnings),
             "ambiguous": self.ambiguous or None,
             "alternatives": self.alternatives,

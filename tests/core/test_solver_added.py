@@ -147,3 +147,27 @@ def test_neighbours_of_held_directions_account_for_them():
     assert np.isfinite(z[:, 3:6]).any(axis=1).all()    # some rotation keeps a one-sigma
     assert np.nanmax(z) < 5.0                          # issue: 26-30 sigma before
 
+
+
+@pytest.mark.parametrize("kind,reference,axis,name", [
+    ("stripe", "plane", 0, "along the stripe"), ("stripe", "sphere", 0, "along the stripe"),
+    ("cloud", "plane", 0, "along sensor x"), ("point", "sphere", 2, "distance scale")])
+def test_a_sensor_that_reads_3_percent_long_is_named(kind, reference, axis, name):
+    """Points 3 % long along one sensor axis: the distortion is named with about its size
+    (the noise estimated from the data, which then also grows); the same poses unscaled raise
+    nothing."""
+    n_poses, n_points = (40, 1) if kind == "point" else (20, 60)
+
+    def data(scale):
+        ds = make_dataset(kind=kind, reference=reference, n_poses=n_poses, n_points=n_points,
+                          seed=21, noise=NoiseModel(1e-5, 1e-5, 1e-5))
+        f = np.ones(3)
+        f[axis] = scale
+        for s in ds.samples:
+            s.points = s.points * f
+        return ds
+    assert solve(data(1.0)).sensor_distortions == []
+    res = solve(data(1.03))
+    named = [d for d in res.sensor_distortions if name in d["name"]]
+    assert len(named) == 1 and 0.015 < -named[0]["amplitude"] < 0.06
+    assert any("the sensor model looks wrong" in w and name in w for w in res.warnings)

@@ -1,0 +1,120 @@
+"""Is the sensor's own model wrong? A score test for non-rigid distortions of its points.
+
+A rigid error of the sensor (where it sits, how it is turned) is what the solve estimates. What
+it cannot absorb is a distortion of the measured points themselves: a scale error along the
+stripe or of the depth, a shear of the laser plane. Each candidate ``k`` moves a sensor-frame
+point by ``delta_k * D_k(p)`` (``D``: ``x e_x`` for a scale along x, ``z e_x + x e_z`` for the
+laser plane's shear, ...); its residual signature is ``s_k = (dr/dp_sensor) . D_k(p)``. At the
+solution the distortion amplitudes are estimated jointly with the fitted parameters by one GLS
+step under the per-pose noise model (``cellcal.gls``), so random per-pose flange errors, which
+also tilt a stripe's residuals, are told apart from one distortion shared by every pose. A
+distortion is reported when its amplitude is more than ``Z_LIMIT`` of its own one-sigma and
+either freeing it would move the sensor pose by more than ``SHIFT_LIMIT`` of the result's
+(larger) one-sigma in some component, or it takes away more than ``SHARE_LIMIT`` of the
+residuals' rms: a distortion that matters for the answer. The amplitude is the
+correction: the sensor reads ``-amplitude`` too long (``x' = (1 - a) x``). Units: amplitudes
+dimensionless (m per m); effects and shifts m and rad.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cellcal import gls
+from cellcal.model import Batch, Problem, State, evaluate, point_gradient_sensor
+from cellcal.noise import NoiseModel
+
+Z_LIMIT = 4.0              # the amplitude against its own one-sigma, and ...
+SHIFT_LIMIT = 1.0          # ... what freeing it moves in the result, in the result's one-sigma,
+SHARE_LIMIT = 0.3          # ... or the share of the residuals' rms it takes away (plain weights)
+MAX_POINTS = 30000
+
+# (name, [(coordinate moved, coordinate it is proportional to), ...]) per sensor kind
+CANDIDATES = {
+    "stripe": [("a scale error along the stripe (sensor x)", [(0, 0)]),
+               ("a depth scale error (sensor z)", [(2, 2)]),
+               ("a shear of the laser plane (x with z)", [(0, 2), (2, 0)])],
+    "cloud": [("a scale error along sensor x", [(0, 0)]),
+              ("a scale error along sensor y", [(1, 1)]),
+              ("a depth scale error (sensor z)", [(2, 2)])],
+    "point": [("a distance scale error (along the beam)", [(2, 2)])],
+}
+
+
+def _signatures(batch: Batch, grad_s: np.ndarray, kind: str) -> tuple[list[str], np.ndarray]:
+    names, cols = [], []
+    for name, terms in CANDIDATES[kind]:
+        s = sum(grad_s[..., moved] * batch.p_s[..., by] for moved, by in terms)
+        names.append(name)
+        cols.append(s)
+    return names, np.stack(cols, axis=-1)
+
+
+def sensor_distortions(problem: Problem, batch: Batch, state: State, noise: NoiseModel,
+                       inliers: np.ndarray, std_pose: list) -> list[dict]:
+    """[{"name", "amplitude", "std", "z", "effect_m", "shift", "shift_sigmas"}] of the
+    distortions that matter. ``std_pose``: the result's one-sigma over x, y, z, rx, ry, rz
+    (None where held or unobservable); ``shift``: the same six components moved by freeing the
+    distortion (m, rad)."""
+    if problem.sensor_kind not in CANDIDATES or noise is None or not inliers.any():
+        return []
+    per_pose = max(MAX_POINTS // max(len(batch.A_R), 1), 10)
+    if batch.mask.shape[1] > per_pose:
+        cols = np.linspace(0, batch.mask.shape[1] - 1, per_pose).round().astype(int)
+        inliers = inliers[:, cols]
+        batch = batch.subset(np.arange(len(batch.A_R)), per_pose)
+    r, J, G = evaluate(problem, batch, state)
+    names, S = _signatures(batch, point_gradient_sensor(batch, state), problem.sensor_kind)
+    P, k = J.shape[-1], S.shape[-1]
+    C = np.concatenate([r[..., None], J, S, G], axis=-1)
+    d = gls.dinv(batch.mask, inliers.astype(float), noise)
+    Z = np.matmul((C * d[..., None]).transpose(0, 2, 1), C)
+    ne = gls.normal_equations(Z, P + k, noise)
+    H, g = ne.H, ne.g
+    m = batch.mask & inliers
+    # plain least squares (unit weights) on the same columns: how much of the misfit it explains
+    S1 = np.matmul((C * m[..., None]).transpose(0, 2, 1), C).sum(axis=0)
+    H1, g1, c0 = S1[1:, 1:], S1[1:, 0], float(S1[0, 0])
+    rigid = list(range(P))
+    pose_index = [int(np.flatnonzero(problem.free == j)[0]) if j in problem.free else None
+                  for j in range(6)]
+    # forward selection: the most significant distortion first, each next one judged with
+    # those already taken freed too (correlated candidates do not all light up)
+    taken: list[int] = []
+    out = []
+    while True:
+        base = rigid + [P + t for t in taken]
+        step0 = -np.linalg.pinv(H[np.ix_(base, base)], rcond=1e-12, hermitian=True) @ g[base]
+        left = c0 - _gain(H1, g1, base)
+        best = None
+        for i in range(k):
+            if i in taken:
+                continue
+            sel = base + [P + i]
+            cov = np.linalg.pinv(H[np.ix_(sel, sel)], rcond=1e-12, hermitian=True)
+            # a distortion the fitted parameters imitate (a rigid turn of the stripe): no test
+            if not H[P + i, P + i] > 0 or 1.0 / max(cov[-1, -1], 1e-300) < 1e-6 * H[P + i, P + i]:
+                continue
+            step = -cov @ g[sel]
+            amp, std = float(step[-1]), float(np.sqrt(max(cov[-1, -1], 0.0)))
+            z = abs(amp) / std if std > 0 else 0.0
+            shift = [None if j is None else float(step[j] - step0[j]) for j in pose_index]
+            sig = max([abs(v) / s for v, s in zip(shift, std_pose)
+                       if v is not None and s is not None and s > 0], default=0.0)
+            explained = 1.0 - np.sqrt(max(c0 - _gain(H1, g1, sel), 0.0) / max(left, 1e-300))
+            if z > Z_LIMIT and (sig > SHIFT_LIMIT or explained > SHARE_LIMIT) and \
+                    (best is None or z > best["z"]):
+                best = {"name": names[i], "amplitude": amp, "std": std, "z": z,
+                        "effect_m": abs(amp) * float(np.sqrt(np.mean(S[..., i][m] ** 2))),
+                        "shift": shift, "shift_sigmas": sig, "rms_explained": explained,
+                        "_i": i}
+        if best is None:
+            return out
+        taken.append(best.pop("_i"))
+        out.append(best)
+
+
+def _gain(H: np.ndarray, g: np.ndarray, sel: list) -> float:
+    """The drop of a least-squares cost when the columns ``sel`` are fitted."""
+    Hs, gs = H[np.ix_(sel, sel)], g[sel]
+    return float(gs @ np.linalg.pinv(Hs, rcond=1e-12, hermitian=True) @ gs)
