@@ -13,6 +13,8 @@ the GLS needs of them are each pose's weighted Gram matrix ``Z_i = sum_j dinv_j 
 
 from __future__ import annotations
 
+from functools import cached_property
+
 import numpy as np
 
 from cellcal.model import Batch, Problem, State, evaluate
@@ -50,8 +52,12 @@ class AffineLinearization:
         W = C.copy()
         W[:, 1:] -= C[:, :1]                          # rows: constant, d/dx, d/dy, d/dz
         self.batch, self.P, self.W = batch, (J.shape[-1] if jacobian else 0), W
-        self.r = np.einsum("knm,nk->nm", _monomials(batch)[:4], W[:, :, 0],
-                           optimize=True) * batch.mask
+
+    @cached_property
+    def r(self) -> np.ndarray:
+        """Residuals per point (n, m), computed when asked (a trial step needs only grams)."""
+        return np.einsum("knm,nk->nm", _monomials(self.batch)[:4], self.W[:, :, 0],
+                         optimize=True) * self.batch.mask
 
     def variance(self, noise: NoiseModel) -> np.ndarray:
         Ws = self.W[:, :, 1 + self.P:] * noise.robot_sqrt_cov          # (n,4,6)
@@ -61,8 +67,15 @@ class AffineLinearization:
         return noise.sensor_m ** 2 + quad
 
     def grams(self, dinv: np.ndarray) -> np.ndarray:
-        s = np.einsum("knm,nm->nk", _monomials(self.batch), dinv, optimize=True)  # moments
-        M = s[:, _MOMENT_INDEX]                                        # (n,4,4)
+        """The moments depend on the weights only, not on the state: the last weights' moments
+        are kept on the batch (a trial step reuses the step's)."""
+        kept = getattr(self.batch, "_moments", None)
+        if kept is not None and kept[0] is dinv:
+            M = kept[1]
+        else:
+            s = np.einsum("knm,nm->nk", _monomials(self.batch), dinv, optimize=True)
+            M = s[:, _MOMENT_INDEX]                                    # (n,4,4)
+            self.batch._moments = (dinv, M)
         return np.matmul(self.W.transpose(0, 2, 1), np.matmul(M, self.W))
 
 

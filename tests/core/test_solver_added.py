@@ -10,6 +10,7 @@ import pytest
 from cellcal.dataset import write_dataset
 from cellcal.noise import NoiseModel
 from cellcal.procedures.cli import main
+from cellcal.references import Plane, Sphere
 from cellcal.result import SolveResult
 from cellcal.solver import Candidate, _ambiguity, solve
 from synthetic import add_clutter, make_dataset, make_pivot, pose_error
@@ -171,3 +172,50 @@ def test_a_sensor_that_reads_3_percent_long_is_named(kind, reference, axis, name
     named = [d for d in res.sensor_distortions if name in d["name"]]
     assert len(named) == 1 and 0.015 < -named[0]["amplitude"] < 0.06
     assert any("the sensor model looks wrong" in w and name in w for w in res.warnings)
+
+
+def test_all_poses_the_same_is_unobservable_never_a_small_one_sigma():
+    """Twenty copies of one pose: exit 3, the directions named, and no one-sigma at all
+    (a number there would be a small one-sigma on an arbitrary answer)."""
+    ds = make_dataset(seed=3)
+    rng = np.random.default_rng(1)
+    for s in ds.samples[1:]:
+        s.flange = ds.samples[0].flange
+        s.points = ds.samples[0].points + rng.normal(0, 1e-5, s.points.shape)
+    res = solve(ds)
+    assert res.exit_code == 3 and len(res.unobservable) >= 3
+    assert res.std_position_larger == [None] * 3 and res.std_orientation_larger == [None] * 3
+
+
+@pytest.mark.parametrize("flip", ["normal", "behind"])
+def test_a_plane_stated_on_the_wrong_side_still_gives_the_answer(flip):
+    """The header's plane with its normal flipped, or half a metre behind the sensor: the
+    answer is the truth within three of its one-sigma (or the solve says it is not sure)."""
+    ds = make_dataset(seed=3, n_poses=30)
+    ref = ds.header.reference
+    ds.header.reference = Plane(-ref.normal, -ref.offset) if flip == "normal" else \
+        Plane(ref.normal, ref.offset - 0.5)
+    res = solve(ds)
+    if res.exit_code == 0:
+        _, _, e = pose_error(ds, res.sensor_pose)
+        sig = np.array(res.std_position_larger + res.std_orientation_larger)
+        assert np.all(np.abs(e) < 3 * sig)
+    else:
+        assert res.warnings or res.ambiguous
+
+
+def test_a_sphere_guessed_on_the_wrong_side_of_the_laser_plane_still_gives_the_answer():
+    """The header's sphere centre mirrored across the first guess's laser plane (the sensor's
+    x-z plane at the first pose): the same answer as from the right side."""
+    ds = make_dataset(seed=5, reference="sphere", n_points=60, n_poses=15)
+    res0 = solve(ds)
+    T_base_sensor = ds.samples[0].flange @ ds.header.initial
+    c = ds.header.reference.center
+    c_sensor = T_base_sensor.R.T @ (c - T_base_sensor.t)
+    mirrored = make_dataset(seed=5, reference="sphere", n_points=60, n_poses=15)
+    mirrored.header.reference = Sphere(T_base_sensor.R @ (c_sensor * [1, -1, 1])
+                                       + T_base_sensor.t, ds.header.reference.radius, True)
+    res = solve(mirrored)
+    assert res.exit_code == res0.exit_code == 0
+    dp, dr = res.sensor_pose.distance_to(res0.sensor_pose)
+    assert dp < 1e-4 and dr < np.radians(0.01)
