@@ -48,10 +48,11 @@ def residual_patterns(problem: Problem, batch: Batch, state: State, noise, inlie
     axes = [0, 1] if problem.sensor_kind == "cloud" else [0]
     X = batch.p_s[rows][:, :, axes]                              # (k, m, a) along the stripe
     # per pose: r regressed on a straight trend in X, everything centred on the inliers' means
-    Xc = X - np.einsum("km,kma->ka", w, X)[:, None, :] / cnt[:, None, None]
-    rc = r - np.einsum("km,km->k", w, r)[:, None] / cnt[:, None]
-    Sxx = np.einsum("km,kma,kmb->kab", w, Xc, Xc)
-    Sxr = np.einsum("km,kma,km->ka", w, Xc, rc)
+    Xc = X - np.matmul(w[:, None, :], X) / cnt[:, None, None]
+    rc = r - (w * r).sum(axis=1)[:, None] / cnt[:, None]
+    XcwT = (Xc * w[..., None]).transpose(0, 2, 1)                 # (k, a, m)
+    Sxx = np.matmul(XcwT, Xc)
+    Sxr = np.matmul(XcwT, rc[..., None])[..., 0]
     explained = np.einsum("ka,kab,kb->k", Sxr, np.linalg.pinv(Sxx), Sxr)
     tot = np.einsum("km,km->k", w, rc * rc)
     share = np.where(tot > 0, explained / np.where(tot > 0, tot, 1.0), 0.0)

@@ -192,7 +192,7 @@ def residuals(batch: Batch, state: State) -> np.ndarray:
         An = np.einsum("nji,j->ni", batch.A_R, ref.normal)            # A^T n, (n,3)
         v = An @ X.R                                                  # R^T A^T n
         c = An @ X.t + batch.A_t @ ref.normal - ref.offset
-        return (np.einsum("nmi,ni->nm", batch.p_s, v) + c[:, None]) * batch.mask
+        return (np.matmul(batch.p_s, v[:, :, None])[..., 0] + c[:, None]) * batch.mask
     d = points_in_reference_frame(batch, X) - ref.center
     return (np.sqrt(np.einsum("nmi,nmi->nm", d, d)) - ref.radius) * batch.mask
 

@@ -290,9 +290,9 @@ def _clean_flat(model: _Model, P: np.ndarray, floor_m: float):
     q = P[:, :, [0, 2]] if model.shape == "line" else P
     c = q.mean(axis=1)
     X = q - c[:, None, :]
-    _, V = np.linalg.eigh(np.einsum("kni,knj->kij", X, X))
-    n = V[:, :, 0]                                      # the direction of least spread
-    d = np.abs(np.einsum("kni,ki->kn", X, n))
+    _, V = np.linalg.eigh(np.matmul(X.transpose(0, 2, 1), X))
+    n = np.ascontiguousarray(V[:, :, 0])                # the direction of least spread
+    d = np.abs(np.matmul(X, n[:, :, None])[:, :, 0])
     s0 = 1.4826 * median(d, axis=1)
     thr = np.maximum(K_SIGMA * s0, floor_m)
     first = max(FIRST_THRESHOLD_M, 5 * floor_m)

@@ -216,7 +216,9 @@ def _segmented(dataset: Dataset, problem: Problem, noise_floor_m: float | None):
     kept = []
     for s, sh in zip(dataset.samples, shapes):
         pts = np.asarray(s.points, dtype=float).reshape(-1, 3)
-        kept.append(Sample(s.flange, pts[sh.inliers] if sh.found else pts[:0], id=s.id))
+        inl = sh.inliers
+        kept.append(Sample(s.flange, (pts if inl.all() else pts[inl]) if sh.found else pts[:0],
+                           id=s.id))
     return kept, shapes
 
 
