@@ -54,7 +54,8 @@ def normal_equations(Z: np.ndarray, P: int, noise: NoiseModel) -> NormalEquation
     K, B, e = _woodbury(Z, P, noise)
     sol = np.linalg.solve(K, np.concatenate([B.transpose(0, 2, 1), e[..., None]], axis=-1))
     KB, Ke = sol[..., :-1], sol[..., -1]
-    H = Z[:, 1:1 + P, 1:1 + P].sum(axis=0) - np.einsum("npk,nkq->pq", B, KB)
+    Bf = B.transpose(1, 0, 2).reshape(P, B.shape[0] * 6)   # (P, n*6): one product over poses
+    H = Z[:, 1:1 + P, 1:1 + P].sum(axis=0) - Bf @ KB.reshape(B.shape[0] * 6, P)
     g = Z[:, 1:1 + P, 0].sum(axis=0) - np.einsum("npk,nk->p", B, Ke)
     cost = float(Z[:, 0, 0].sum()) - float(np.einsum("nk,nk->", e, Ke))
     return NormalEquations(H, g, cost)
