@@ -23,6 +23,7 @@ from cellcal.model import Batch, Problem, State
 
 TREND_SHARE = 0.5       # a trend explaining more than half the variance ...
 TREND_EXCESS = 3.0      # ... and larger than this many times the model's robot part
+TREND_POINTS = 200      # points per pose the trend is judged on (spread along the stripe)
 
 
 def _ids(dataset, rows) -> list:
@@ -37,6 +38,10 @@ def residual_patterns(problem: Problem, batch: Batch, state: State, noise, inlie
                       dataset) -> list[dict]:
     if problem.sensor_kind == "point" or inliers is None:
         return []
+    if batch.mask.shape[1] > TREND_POINTS:               # a trend shows in fewer points
+        cols = np.linspace(0, batch.mask.shape[1] - 1, TREND_POINTS).round().astype(int)
+        inliers = inliers[:, cols]
+        batch = batch.subset(np.arange(len(batch.A_R)), TREND_POINTS)
     lin = linearize(problem, batch, state, jacobian=False)
     robot_var = np.maximum(lin.variance(noise) - noise.sensor_m ** 2, 0.0)
     w = (inliers & batch.mask).astype(float)                     # (n, m) 1 for inliers
@@ -82,7 +87,7 @@ def finish_diagnostics(res, problem: Problem, batch: Batch, n_total: int, shapes
         res.warnings.append(f"{len(res.skipped_poses)} pose(s) left out, the expected "
                             f"{shapes[0].shape} not found: {ids}")
     if inl is not None:
-        silent = [k for k in range(len(batch.A_R)) if not (inl[k] & batch.mask[k]).any()]
+        silent = np.flatnonzero(~(inl & batch.mask).any(axis=1))
         res.silent_poses = _ids(dataset, batch.pose_index[silent])
         if res.silent_poses:
             res.warnings.append("pose(s) with every point rejected by the joint fit: "
