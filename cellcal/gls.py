@@ -29,8 +29,9 @@ class NormalEquations:
 
 def dinv(mask: np.ndarray, weights: np.ndarray, noise: NoiseModel) -> np.ndarray:
     """Per-point ``w_j / sensor^2`` (0 where padded or rejected)."""
-    s2 = max(noise.sensor_m, 1e-9) ** 2
-    return np.where(mask, weights, 0.0) / s2
+    out = np.multiply(weights, 1.0 / max(noise.sensor_m, 1e-9) ** 2, dtype=float)
+    np.copyto(out, 0.0, where=~mask)
+    return out
 
 
 def _woodbury(Z: np.ndarray, P: int, noise: NoiseModel):
@@ -75,21 +76,31 @@ def per_pose_information(Z: np.ndarray, P: int, noise: NoiseModel) -> np.ndarray
 
 def standardized(r: np.ndarray, variance: np.ndarray, mask: np.ndarray) -> np.ndarray:
     """Each point's residual over its own one-sigma (n, m); 0 where padded."""
-    return np.where(mask, r / np.sqrt(np.maximum(variance, 1e-30)), 0.0)
+    z = np.maximum(variance, 1e-30)                     # in place from here: large arrays
+    np.sqrt(z, out=z)
+    np.divide(r, z, out=z)
+    np.copyto(z, 0.0, where=~mask)
+    return z
 
 
 def robust_weights(z: np.ndarray, mask: np.ndarray, loss: str) -> np.ndarray:
     """IRLS weights for standardised residuals ``z``: ``linear``, ``huber`` or ``tukey``."""
-    a = np.abs(z)
+    w = np.abs(z)                                       # in place from here: large arrays
     if loss == "linear":
-        w = np.ones_like(a)
-    elif loss == "huber":
-        w = np.where(a <= HUBER_C, 1.0, HUBER_C / np.maximum(a, 1e-300))
-    elif loss == "tukey":
-        w = np.where(a < TUKEY_C, (1.0 - (a / TUKEY_C) ** 2) ** 2, 0.0)
+        w[...] = 1.0
+    elif loss == "huber":                               # 1 inside, c / |z| outside
+        np.maximum(w, HUBER_C, out=w)
+        np.divide(HUBER_C, w, out=w)
+    elif loss == "tukey":                               # (1 - (z/c)^2)^2 inside, 0 outside
+        w *= 1.0 / TUKEY_C
+        np.square(w, out=w)
+        np.subtract(1.0, w, out=w)
+        np.fmax(w, 0.0, out=w)
+        np.square(w, out=w)
     else:
         raise ValueError(f"unknown loss '{loss}' (linear, huber, tukey)")
-    return np.where(mask, w, 0.0)
+    np.copyto(w, 0.0, where=~mask)
+    return w
 
 
 def estimate_noise(Z1: np.ndarray, counts: np.ndarray, P: int, prior: NoiseModel,
