@@ -138,6 +138,7 @@ def _run_plan(opts, ui, cell, dev, info, plan, ds_path: Path, out_dir: Path
         if opts.resume:
             writer.close()
         raise
+    ui.print(retry.REPLACEMENT_RULE)
     if not ui.confirm(question):
         if opts.resume:
             writer.close()

@@ -2,7 +2,8 @@
 
 The retry and the replacement are part of the pose loop (``steps.measure_poses``); this module
 gives it ``SpareCandidates``: the checked candidates of the planner's pool that the plan does
-not use, the nearest handed out first.
+not use, the nearest handed out first, each only after its paths (there and on to the run's
+next pose) pass the checks the approved plan passed.
 
 Nearness: flange position distance (m) plus ``ROTATION_WEIGHT_M`` times the rotation angle
 (rad) between the flange orientations.
@@ -18,6 +19,9 @@ from cellcal.geometry import Pose
 from cellcal.planning import PlannedPose
 
 ROTATION_WEIGHT_M = 0.1
+REPLACEMENT_RULE = ("A pose where the sensor sees nothing twice is replaced by the nearest "
+                    "unused candidate of the plan's pool whose paths pass the same checks "
+                    "(workspace, reference clearance, sensor speed).")
 
 
 def _distance(a: Pose, b: Pose) -> float:
@@ -32,6 +36,7 @@ class SpareCandidates:
     def __init__(self, cell, plan):
         self.cell, self.plan = cell, plan
         self._pool: Optional[list[PlannedPose]] = None
+        self.refused: list[str] = []
 
     def _build(self) -> list[PlannedPose]:
         from cellcal import planning  # noqa: PLC0415
@@ -46,11 +51,29 @@ class SpareCandidates:
                 spares.append(PlannedPose(-1, T, pool.q[k].copy()))
         return spares
 
-    def nearest(self, T_base_flange: Pose) -> Optional[PlannedPose]:
-        """The nearest spare not handed out yet (removed from the pool), or None."""
+    def nearest(self, at: PlannedPose, then: Optional[PlannedPose] = None):
+        """The nearest spare not handed out yet whose paths pass the run's checks
+        (``cellcal.paths``: from ``at``, where the arm is, to the spare, then on to ``then``,
+        the next pose of the run), removed from the pool, with the joint speed caps of those
+        two moves (rad/s, None: no cap): ``(spare, caps)``, or None. Spares whose paths fail
+        are dropped and their reasons kept in ``refused``; none is tried without the arm's
+        joints at ``at`` (its path could not be checked)."""
+        from cellcal import paths  # noqa: PLC0415
+
         if self._pool is None:
             self._pool = self._build()
-        if not self._pool:
+        if at.q is None:
+            self.refused.append(f"pose {at.id} has no joint values: no path to a spare can "
+                                "be checked")
             return None
-        k = int(np.argmin([_distance(T_base_flange, p.T_base_flange) for p in self._pool]))
-        return self._pool.pop(k)
+        while self._pool:
+            k = int(np.argmin([_distance(at.T_base_flange, p.T_base_flange) for p in self._pool]))
+            spare = self._pool.pop(k)
+            stops = [paths.Waypoint("its replacement", spare.T_base_flange, spare.q)]
+            if then is not None:
+                stops.append(paths.Waypoint(f"pose #{then.id}", then.T_base_flange, then.q))
+            problems, caps = paths.check_cell_run(self.cell, at.q, stops)
+            if not problems:
+                return spare, (caps + [None])[:2]
+            self.refused.append("; ".join(problems))
+        return None

@@ -168,19 +168,20 @@ def measure_poses(poses: list[PlannedPose], done_ids: set, averaging: int = 1,
 
     A pose where the sensor saw nothing is measured once more at once (a glitch, a speck of
     dust); still empty, it is recorded as it is (the dataset keeps it, so a resume does not
-    visit it again) and, with ``spares`` (``.nearest(T_base_flange)`` -> an unused checked
-    ``PlannedPose`` or None, see ``cellcal.procedures.retry``), the nearest unused candidate is
-    visited instead and recorded under the id ``"<id>r"``. What happened is said at once
+    visit it again) and, with ``spares`` (``.nearest(at, then)`` -> an unused candidate whose
+    paths from ``at`` and on to the next pose ``then`` pass the run's checks, with the joint
+    speed caps of those moves, or None; see ``cellcal.procedures.retry``), the nearest such
+    candidate is visited instead and recorded under the id ``"<id>r"``. What happened is said at once
     (``say``) and kept in ``notes`` (pose id -> text) for the report. Returns the number of
     samples recorded."""
     say = say or (lambda text: None)
     notes = notes if notes is not None else {}
+    speeds = dict(joint_speeds or {})
+    todo = [p for p in poses if p.id not in done_ids]
     recorded = 0
-    for pose in poses:
-        if pose.id in done_ids:
-            continue
+    for k, pose in enumerate(todo):
         try:
-            yield Move(pose.id, pose.T_base_flange, pose.q, (joint_speeds or {}).get(pose.id))
+            yield Move(pose.id, pose.T_base_flange, pose.q, speeds.get(pose.id))
         except Unreachable as e:
             if skipped is not None:
                 skipped.append((pose.id, str(e)))
@@ -196,24 +197,33 @@ def measure_poses(poses: list[PlannedPose], done_ids: set, averaging: int = 1,
         recorded += 1
         if len(m.points):
             continue
-        recorded += yield from _replace(pose, spares, say, notes, averaging, timeout_s, dwell_s)
+        then = todo[k + 1] if k + 1 < len(todo) else None
+        recorded += yield from _replace(pose, then, spares, say, notes, averaging, timeout_s,
+                                        dwell_s, speeds)
     return recorded
 
 
-def _replace(pose: PlannedPose, spares, say, notes: dict, averaging: int, timeout_s: float,
-             dwell_s: float):
-    """Visit and record the nearest unused candidate instead of ``pose`` (nothing seen there,
-    twice); returns the samples recorded (0 or 1)."""
-    spare = spares.nearest(pose.T_base_flange) if spares is not None else None
-    if spare is None:
-        notes[pose.id] = "nothing seen twice; no unused candidate left to replace it"
+def _replace(pose: PlannedPose, then: Optional[PlannedPose], spares, say, notes: dict,
+             averaging: int, timeout_s: float, dwell_s: float, speeds: dict):
+    """Visit and record the nearest unused candidate whose paths pass the run's checks instead
+    of ``pose`` (nothing seen there, twice); ``then``: the run's next pose, whose joint speed
+    cap in ``speeds`` becomes that of the path from the replacement. Returns the samples
+    recorded (0 or 1)."""
+    found = spares.nearest(pose, then) if spares is not None else None
+    if found is None:
+        why = "; ".join(getattr(spares, "refused", [])[-3:])
+        notes[pose.id] = "nothing seen twice; no unused candidate left to replace it" + \
+            (f" (paths refused: {why})" if why else "")
         say(f"[yellow]pose {pose.id}: the sensor saw nothing, twice; no candidate left to "
-            "replace it[/yellow]")
+            f"replace it{f' whose paths pass the checks ({why})' if why else ''}[/yellow]")
         return 0
+    spare, (cap_there, cap_on) = found
+    if then is not None:
+        speeds[then.id] = cap_on
     rid = f"{pose.id}r"
     d_mm = float(np.linalg.norm(spare.T_base_flange.t - pose.T_base_flange.t)) * 1000
     try:
-        yield Move(rid, spare.T_base_flange, spare.q, replaces=pose.id)
+        yield Move(rid, spare.T_base_flange, spare.q, cap_there, replaces=pose.id)
     except Unreachable as e:
         notes[pose.id] = f"nothing seen twice; its replacement {rid} is out of reach ({e})"
         say(f"[yellow]pose {pose.id}: the sensor saw nothing, twice; the replacement {rid} "

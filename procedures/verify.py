@@ -116,6 +116,7 @@ def verify(config: str, ui: Ui, dry_run: bool = False, out_dir: Optional[str] = 
         ui.print(plan_table(plan, cell, f"Verify plan for {cell.name}: {len(plan.poses)} poses "
                                         f"with the tool frame stored {stored}"))
         caps, waypoints = run.check_paths(cell, dev, plan)
+        ui.print(retry.REPLACEMENT_RULE)
         if not ui.confirm("Start the verify run (the robot will move)?"):
             raise Aborted("plan declined: nothing moved")
         writer = run.start_dataset(cell, dev, info, ds_path, plan)
