@@ -1,11 +1,15 @@
 """Fixtures: a UR emulator process per test module on its own 127.x.y.z address, and a
 connected ``UrRobot`` per test (closed afterwards)."""
 
+import time
+
+import numpy as np
 import pytest
 
 from cellcal.config import LimitsConfig, WorkspaceBox
 from cellcal.drivers.ur.emu_client import EmulatorControl, EmulatorProcess, free_loopback_host
 from cellcal.drivers.ur.robot import UrRobot
+from cellcal.errors import DeviceError
 
 SPEEDUP = 10.0
 HOME_Q = [0.0, -1.3, 1.6, -1.87, -1.57, 0.0]   # the emulator's start joints (rad)
@@ -40,6 +44,61 @@ def make_robot(host: str, **kw) -> UrRobot:
         robot.close()
         raise
     return robot
+
+
+def wait_until(cond, what: str, timeout_s: float = 30.0):
+    """``cond()``'s first true value, polled: the condition decides, the generous time-out
+    only ends a test that would otherwise hang."""
+    t_end = time.monotonic() + timeout_s
+    while time.monotonic() < t_end:
+        value = cond()
+        if value:
+            return value
+        time.sleep(0.01)
+    raise AssertionError(f"{what} not reached in {timeout_s:g} s")
+
+
+def wait_truth(control: EmulatorControl, pred, what: str = "the condition",
+               timeout_s: float = 30.0) -> dict:
+    """The emulator's truth once ``pred(truth)`` holds (see ``wait_until``). A refused control
+    connection (a dropped link coming back) is asked again."""
+    def truth_if():
+        try:
+            truth = control.truth()
+        except DeviceError:
+            return None
+        return truth if pred(truth) else None
+    try:
+        return wait_until(truth_if, what, timeout_s)
+    except AssertionError as e:
+        raise AssertionError(f"{e}: {control.truth()['events']}") from None
+
+
+def wait_sim_time(control: EmulatorControl, seconds: float, since: dict | None = None) -> dict:
+    """The truth once the emulator's own simulated time is ``seconds`` past ``since`` (a truth;
+    default now): a while of the emulated arm's time, not a wall-clock sleep (a busy machine
+    slows the emulator down as much as the test)."""
+    t0 = (since or control.truth())["sim_time"]
+    return wait_truth(control, lambda t: t["sim_time"] >= t0 + seconds,
+                      what=f"{seconds:g} s of emulated time")
+
+
+def recorded_timestamps(rcv, path, periods: int, step: float) -> np.ndarray:
+    """The RTDE timestamps of every packet ur_rtde's own receive thread got while the stream
+    advanced by ``periods`` periods (``step``: one period in timestamp units; the emulator
+    stamps simulated time, period x speedup). ``startFileRecording`` keeps every packet,
+    however late this test's thread is scheduled; the stream's own clock decides when to stop,
+    the time-out only ends a dead stream."""
+    rcv.startFileRecording(str(path), ["timestamp"])
+    try:
+        ts0 = rcv.getTimestamp()
+        t_end = time.monotonic() + 30.0
+        while rcv.getTimestamp() < ts0 + periods * step:
+            assert time.monotonic() < t_end, f"the RTDE stream stopped at {rcv.getTimestamp()}"
+            time.sleep(0.005)
+    finally:
+        rcv.stopFileRecording()
+    return np.loadtxt(path, skiprows=1, ndmin=1)
 
 
 @pytest.fixture

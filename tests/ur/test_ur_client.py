@@ -3,7 +3,6 @@
 import json
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -14,7 +13,7 @@ from cellcal.errors import ConnectionLost, DeviceError
 from cellcal.geometry import Pose
 from cellcal.procedures.cli import main as cli_main
 
-from conftest import SPEEDUP, free_host, start_emulator
+from conftest import SPEEDUP, free_host, recorded_timestamps, start_emulator, wait_truth
 
 HOST = free_host()
 
@@ -100,14 +99,17 @@ def test_stop_an_async_move_with_the_ur_rtde_client(robot, control):
     ctl = robot._ctl                           # the real rtde_control.RTDEControlInterface
     start = robot.read_state().T_base_flange
     target = _offset(start, [0.0, 0.0, -0.15])
-    assert ctl.moveL(target.as_ur().tolist(), 0.05, 0.5, True)
-    time.sleep(0.15)                          # 1.5 s of simulated motion at 0.05 m/s
+    # slow: 50 s of emulated motion (5 s of wall time at speedup 10); stopped once the emulated
+    # arm has covered 5 mm, so the stop lands mid-move however busy the machine is
+    assert ctl.moveL(target.as_ur().tolist(), 0.003, 0.5, True)
+    wait_truth(control, lambda t: t["flange_reported"][2] < start.t[2] - 0.005,
+               "5 mm of the move")
     assert ctl.getAsyncOperationProgress() >= 0
     ctl.stopL(2.0, False)                     # void in ur_rtde: returns None
     truth = control.truth()
     assert not truth["moving"] and ctl.getAsyncOperationProgress() < 0
     z = truth["flange_reported"][2]
-    assert start.t[2] - 0.14 < z < start.t[2] - 0.01   # stopped part-way
+    assert start.t[2] - 0.14 < z < start.t[2] - 0.005   # stopped part-way
     robot.move_l(start, 0.25, 1.0)
 
 
@@ -119,23 +121,21 @@ def test_a_target_outside_the_workspace_is_refused_without_moving(robot, control
     assert control.truth()["q"] == q0
 
 
-def test_rtde_rate_and_timestamps(emulator):
+def test_rtde_rate_and_timestamps(emulator, tmp_path):
     rcv = rtde_receive.RTDEReceiveInterface(HOST)
     try:
-        stamps = []
-        t0 = time.monotonic()
-        while time.monotonic() < t0 + 0.5:
-            ts = rcv.getTimestamp()
-            if not stamps or ts != stamps[-1]:
-                stamps.append(ts)
-            time.sleep(0.0002)
-        steps = np.diff(stamps) / SPEEDUP
-        assert np.percentile(steps, 25) == pytest.approx(0.002, rel=1e-6)  # a packet per 2 ms
-        sent = (stamps[-1] - stamps[0]) / SPEEDUP / 0.002           # packets the emulator sent
-        assert sent > 50 and len(stamps) > 0.6 * sent               # the client saw most
-        # (the wall-clock rate depends on the machine's load: see tests/benchmarks/bench_ur.py)
+        # every packet ur_rtde received while the stream advanced 250 periods of its own clock
+        stamps = recorded_timestamps(rcv, tmp_path / "rtde.csv", 250, 0.002 * SPEEDUP)
     finally:
         rcv.disconnect()
+    steps = np.diff(stamps) / SPEEDUP / 0.002                      # in 500 Hz periods
+    assert len(steps) >= 10
+    np.testing.assert_allclose(steps, np.round(steps), atol=1e-3)  # stamped in whole periods
+    assert steps.min() == pytest.approx(1.0, abs=1e-3)             # a packet per 2 ms period
+    # nothing lost between the controller and the client: a step longer than one period is
+    # only where the emulator woke late and caught up (at most 25 periods at once)
+    assert steps.max() <= 25 + 1e-3
+    # (the wall-clock rate depends on the machine's load: see tests/benchmarks/bench_ur.py)
 
 
 def test_cli_status_json_and_text(emulator, control, capsys):
@@ -192,20 +192,17 @@ def test_unreachable_host_is_one_line_exit_2(capsys):
     assert len(err) == 1 and nobody in err[0]
 
 
-def test_recipes_are_negotiated_names_and_frequency(emulator):
+def test_recipes_are_negotiated_names_and_frequency(emulator, tmp_path):
     with pytest.raises(RuntimeError, match=r"not found by the controller: \[bogus_variable\]"):
         rtde_receive.RTDEReceiveInterface(HOST, 100.0, ["timestamp", "bogus_variable"])
     rcv = rtde_receive.RTDEReceiveInterface(HOST, 100.0, ["timestamp", "actual_q"])
     try:
-        stamps = []
-        t_end = time.monotonic() + 0.2
-        while time.monotonic() < t_end:
-            ts = rcv.getTimestamp()
-            if not stamps or ts != stamps[-1]:
-                stamps.append(ts)
-            time.sleep(0.001)
-        # 100 Hz asked of a 500 Hz controller: every fifth tick
-        assert np.median(np.diff(stamps)) / SPEEDUP == pytest.approx(0.010, rel=1e-6)
+        stamps = recorded_timestamps(rcv, tmp_path / "rtde.csv", 30, 0.010 * SPEEDUP)
         assert len(rcv.getActualQ()) == 6
     finally:
         rcv.disconnect()
+    # 100 Hz asked of a 500 Hz controller: every fifth tick, never more often
+    ticks = np.diff(stamps) / SPEEDUP / 0.002
+    assert len(ticks) >= 5
+    np.testing.assert_allclose(ticks, np.round(ticks), atol=1e-3)
+    assert ticks.min() == pytest.approx(5.0, abs=1e-3)

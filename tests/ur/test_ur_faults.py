@@ -3,14 +3,16 @@
 import _thread
 import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
 
-from cellcal.errors import ConnectionLost, DeviceError, DeviceTimeout, RobotFault
+from cellcal.drivers.ur.emu_arm import trapezoid
+from cellcal.errors import ConnectionLost, DeviceTimeout, RobotFault
 from cellcal.geometry import Pose
 
-from conftest import free_host, make_robot, start_emulator
+from conftest import free_host, make_robot, start_emulator, wait_truth, wait_until
 
 HOST = free_host()
 
@@ -27,18 +29,9 @@ def _target(robot, dz=-0.1) -> tuple[Pose, Pose]:
     return start, Pose(start.R, start.t + [0.0, 0.0, dz])
 
 
-def _wait_still(control, timeout_s=3.0) -> dict:
-    t_end = time.monotonic() + timeout_s
-    while time.monotonic() < t_end:
-        try:
-            truth = control.truth()
-        except DeviceError:                         # its ports refuse for a while (drop)
-            time.sleep(0.1)
-            continue
-        if not truth["moving"]:
-            return truth
-        time.sleep(0.02)
-    raise AssertionError(f"the emulated arm still moves after {timeout_s} s")
+def _wait_still(control) -> dict:
+    """The truth once the emulated arm is at rest (its ports may refuse for a while: drop)."""
+    return wait_truth(control, lambda t: not t["moving"], "the emulated arm at rest")
 
 
 def _part_way(truth, start: Pose, target: Pose) -> bool:
@@ -65,10 +58,14 @@ def test_a_move_that_never_finishes_times_out_and_is_stopped(emulator, control, 
     start, target = _target(robot, dz=-0.03)        # short: the deadline is in real time
     control.fault("stall", at=0.4)
     t0 = time.monotonic()
-    with pytest.raises(DeviceTimeout, match="move_l did not finish within"):
-        robot.move_l(target, 0.1, 0.5)
-    assert time.monotonic() - t0 < 5.0
-    truth = _wait_still(control, 0.5)
+    with ThreadPoolExecutor(1) as pool:             # a move that never ends fails, not hangs
+        move = pool.submit(robot.move_l, target, 0.1, 0.5)
+        with pytest.raises(DeviceTimeout, match="move_l did not finish within") as e:
+            move.result(timeout=60)
+    # the move's own deadline: 1.5 x its duration at the commanded speed + the margin (0.5 s)
+    assert e.value.seconds == pytest.approx(1.5 * trapezoid(0.03, 0.1, 0.5)[1] + 0.5)
+    assert time.monotonic() - t0 >= e.value.seconds  # not given up before it
+    truth = _wait_still(control)
     assert _part_way(truth, start, target) and not truth["stalled"]
     robot.move_l(start, 0.1, 0.5)                   # the robot is usable again
 
@@ -78,7 +75,7 @@ def test_data_that_stops_flowing_is_a_lost_link_and_the_robot_stops(emulator, co
     control.fault("data_stop", at=0.2)             # slow move: 1 s of wall time
     with pytest.raises(ConnectionLost, match=f"no RTDE data from {HOST}.*stopped through the dash"):
         robot.move_l(target, 0.01, 0.5)
-    truth = _wait_still(control, 0.5)
+    truth = _wait_still(control)
     assert _part_way(truth, start, target)
     state = robot.read_state()                      # idle: one reconnect, then fresh data
     np.testing.assert_allclose(state.q, control.truth()["q"], atol=1e-12)
@@ -89,7 +86,7 @@ def test_connection_dropped_mid_move_reconnects_once_and_stops(emulator, control
     control.fault("drop", at=0.2, down_s=0.4)      # the ports are back within stop_retry_s
     with pytest.raises(ConnectionLost, match=f"RTDE link to {HOST}.*lost.*stopped through the"):
         robot.move_l(target, 0.01, 0.5)
-    truth = _wait_still(control, 0.5)
+    truth = _wait_still(control)
     assert _part_way(truth, start, target)
 
 
@@ -98,7 +95,7 @@ def test_connection_gone_for_good_the_watchdog_stops_the_arm(emulator, control, 
     control.fault("drop", at=0.2, down_s=4.0)      # longer than detection + stop_retry_s
     with pytest.raises(ConnectionLost, match=f"{HOST}.*does not answer.*watchdog"):
         robot.move_l(target, 0.005, 0.5)           # 2 s of wall time at speedup 10
-    truth = _wait_still(control, 6.0)
+    truth = _wait_still(control)
     # nobody could reach the controller, yet the arm did not finish the move: the watchdog
     # (1 Hz in these tests) stopped the program once the kicks stopped arriving
     assert _part_way(truth, start, target), truth["flange_reported"]
@@ -125,14 +122,32 @@ def test_not_in_remote_control(emulator, control):
 
 def test_ctrl_c_during_a_move_stops_the_robot(emulator, control, robot):
     start, target = _target(robot)
-    timer = threading.Timer(0.2, _thread.interrupt_main)
-    timer.start()
-    with pytest.raises(KeyboardInterrupt):
-        robot.move_l(target, 0.02, 0.5)
-    timer.cancel()
-    truth = _wait_still(control, 0.5)
+    left_move = threading.Event()
+
+    def ctrl_c_mid_move():
+        # Ctrl-C once the emulated arm has covered 5 mm of the 100: a condition on the
+        # emulator's state, not a wall-clock delay (the move takes 50 s of emulated time)
+        try:
+            wait_truth(control, lambda t: left_move.is_set()
+                       or t["flange_reported"][2] < start.t[2] - 0.005, "5 mm of the move")
+        except AssertionError:
+            return
+        if not left_move.is_set():
+            _thread.interrupt_main()
+
+    watcher = threading.Thread(target=ctrl_c_mid_move, daemon=True)
+    watcher.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            robot.move_l(target, 0.002, 0.5)
+    finally:
+        left_move.set()
+        watcher.join()
+    truth = _wait_still(control)
     assert _part_way(truth, start, target)
-    time.sleep(0.05)                                # a few packets after the arm came to rest
+    # a packet from after the arm came to rest has reached the client: it reads the truth
+    rest_ts = truth["rest"]["sim_time"]
+    wait_until(lambda: robot._rcv.getTimestamp() > rest_ts, "a packet after the stop")
     np.testing.assert_allclose(robot.read_state().q, truth["q"], atol=1e-12)
 
 

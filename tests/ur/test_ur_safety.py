@@ -3,8 +3,6 @@ emulator: stops that hold, the right robot, strict safety words, reduced mode, t
 upper registers, no dashboard. Every test ends with the program stopped or playing ur_rtde's
 script (never paused: checked after each test)."""
 
-import time
-
 import numpy as np
 import pytest
 
@@ -12,7 +10,7 @@ from cellcal.drivers.ur.emu_client import EmulatorControl
 from cellcal.errors import ConnectionLost, RobotFault
 from cellcal.geometry import Pose
 
-from conftest import HOME_Q, free_host, make_robot, start_emulator
+from conftest import HOME_Q, free_host, make_robot, start_emulator, wait_sim_time, wait_truth
 
 HOST = free_host()
 PAUSED, STOPPED, PLAYING = 4, 1, 2
@@ -33,29 +31,19 @@ def never_left_paused(request):
         assert truth["runtime_state"] != PAUSED and not truth["moving"], truth["events"]
 
 
-def _wait(control, pred, timeout_s=3.0) -> dict:
-    t_end = time.monotonic() + timeout_s
-    while time.monotonic() < t_end:
-        truth = control.truth()
-        if pred(truth):
-            return truth
-        time.sleep(0.02)
-    raise AssertionError(f"condition not reached in {timeout_s} s: {control.truth()['events']}")
-
-
 def test_a_paused_program_resumes_the_move_when_play_is_pressed(emulator, control, robot):
     """The hazard itself, with ur_rtde alone: after a protective stop the program is paused and
     Play finishes the interrupted move (what cellcal must never leave behind)."""
     start = robot.read_state().T_base_flange
     target = Pose(start.R, start.t + [0.0, 0.0, -0.1])
+    control.fault("protective_stop", at=0.3)     # the emulator stops this move at 30 %
     assert robot._ctl.moveL(target.as_ur().tolist(), 0.05, 0.5, True)
-    _wait(control, lambda t: t["moving"])
-    control.fault("protective_stop", at=None)
-    truth = _wait(control, lambda t: not t["moving"])
+    truth = wait_truth(control, lambda t: not t["moving"] and t["safety"] == "protective_stop")
     assert truth["runtime_state"] == PAUSED and truth["paused_move"]
+    assert start.t[2] - 0.09 < truth["flange_reported"][2] < start.t[2] - 0.01  # part-way
     control.dashboard("unlock protective stop")
     assert control.dashboard("play") == "Starting program"
-    truth = _wait(control, lambda t: not t["moving"] and t["runtime_state"] == PLAYING)
+    truth = wait_truth(control, lambda t: not t["moving"] and t["runtime_state"] == PLAYING)
     assert abs(truth["flange_reported"][2] - target.t[2]) < 1e-6     # it went all the way
     robot.move_l(start, 0.25, 1.0)
 
@@ -75,8 +63,8 @@ def test_a_safety_stop_mid_move_ends_the_program_so_play_cannot_resume(emulator,
     held = truth["flange_reported"]
     control.clear()                                  # the operator clears the stop
     assert control.dashboard("play").startswith("Failed")
-    time.sleep(0.1)
-    assert control.truth()["flange_reported"] == held and not control.truth()["moving"]
+    later = wait_sim_time(control, 1.0)              # 1 s of the emulated arm's time later
+    assert later["flange_reported"] == held and not later["moving"]
 
 
 def test_a_fault_at_the_second_move_and_close_leaves_nothing_paused(emulator, control):

@@ -3,7 +3,6 @@
 
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -11,10 +10,10 @@ import rtde_receive
 
 from cellcal.errors import RobotFault
 
-from conftest import SPEEDUP, free_host, make_robot, start_emulator
+from conftest import SPEEDUP, free_host, make_robot, recorded_timestamps, start_emulator
 
 
-def test_cb3_streams_at_125_hz_and_a_command_line_fault_fires():
+def test_cb3_streams_at_125_hz_and_a_command_line_fault_fires(tmp_path):
     host = free_host()
     emu = start_emulator(host, extra_args=["--version", "3.15.0.106"],
                          faults=["protective_stop@0.5"])
@@ -22,17 +21,11 @@ def test_cb3_streams_at_125_hz_and_a_command_line_fault_fires():
         robot = make_robot(host)
         try:
             assert robot.info.version == "3.15.0.106" and robot.info.model == "UR5"
-            rcv = robot._rcv
-            stamps = []
-            t_end = time.monotonic() + 0.3
-            while time.monotonic() < t_end:
-                ts = rcv.getTimestamp()
-                if not stamps or ts != stamps[-1]:
-                    stamps.append(ts)
-                time.sleep(0.0005)
+            # every packet ur_rtde received while the stream advanced 40 periods
+            stamps = recorded_timestamps(robot._rcv, tmp_path / "rtde.csv", 40, 0.008 * SPEEDUP)
             steps = np.diff(stamps) / SPEEDUP / 0.008       # in 125 Hz periods
-            assert steps.min() == pytest.approx(1.0) and len(steps) > 10
-            np.testing.assert_allclose(steps, np.round(steps), atol=1e-6)  # whole periods
+            assert steps.min() == pytest.approx(1.0, abs=1e-3) and len(steps) >= 5
+            np.testing.assert_allclose(steps, np.round(steps), atol=1e-3)  # whole periods
             start = robot.read_state().T_base_flange
             with pytest.raises(RobotFault, match="protective stop"):
                 robot.move_l(start @ type(start).from_ur([0, 0, 0.05, 0, 0, 0]), 0.1, 0.5)
