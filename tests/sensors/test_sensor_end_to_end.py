@@ -137,18 +137,43 @@ def test_error_reply_names_device_code_and_meaning(rig):
     check_good(p, sensor, truth)  # and the link carries on
 
 
+def wait_until(cond, what, timeout_s=30.0):
+    """Poll ``cond()`` until true: the condition decides, the generous time-out only ends a
+    test that would otherwise hang."""
+    t_end = time.monotonic() + timeout_s
+    while not cond():
+        assert time.monotonic() < t_end, f"{what} not reached in {timeout_s:g} s"
+        time.sleep(0.01)
+
+
 def test_silent_device_times_out_naming_port_and_seconds(rig):
+    """The deadline is honoured without a wall-clock window: not before it (a busy machine can
+    only make a read later), and no request after it. A request waits at least the reply
+    time-out (or, for a device that cancels a measurement, ``measurement_max_s``) before it is
+    sent again, so at most ``n_max`` fit in the deadline; the device stays silent for exactly
+    ``n_max`` requests and answers the next, so a driver that asks once more than its deadline
+    allows gets a number instead of the time-out."""
     p, em, sensor, truth = rig
-    em.faults.inject("timeout", 1000)
+    timeout_s = 0.6
+    wait_s = max(p.link.reply_timeout_s, p.link.measurement_max_s or 0.0)
+    n_max = int(timeout_s / wait_s) + 1
+    requests, silent = sensor.requests, em.faults.served["timeout"]
+    em.faults.inject("timeout", n_max)
     t0 = time.monotonic()
     try:
         with pytest.raises(DeviceTimeout) as e:
-            sensor.read_points(0.6)
+            sensor.read_points(timeout_s)
+        elapsed = time.monotonic() - t0
+        asked = sensor.requests - requests
+        # the device got every request the driver counted (the last may still be on its way:
+        # it stays unanswered until the device has taken it)
+        wait_until(lambda: em.faults.served["timeout"] - silent >= asked, "the device's count")
     finally:
         em.faults.clear()
-    elapsed = time.monotonic() - t0
-    assert 0.6 <= elapsed < 0.6 + 1.0  # the deadline, plus scheduling slack on a busy machine
-    assert em.port in str(e.value) and "0.6 s" in str(e.value)
+    assert elapsed >= timeout_s                    # not given up before the deadline
+    assert 1 <= asked <= n_max
+    assert em.faults.served["timeout"] - silent == asked
+    assert em.port in str(e.value) and f"{timeout_s:g} s" in str(e.value)
     check_good(p, sensor, truth, timeout_s=1.5 + (p.link.measurement_max_s or 0))
 
 
