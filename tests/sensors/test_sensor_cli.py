@@ -1,7 +1,9 @@
 """``cellcal sensor read`` and ``cellcal emulate sensor``; ``open_sensor`` from a cell section."""
 
+import itertools
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -12,6 +14,7 @@ import pytest
 from cellcal.config import SensorConfig
 from cellcal.drivers.sensors import AveragingSensor, open_sensor, start_emulator
 from cellcal.drivers.sensors.modbus_driver import ModbusSensor
+from cellcal.drivers.sensors.profile import load_profile
 from cellcal.drivers.sensors.serial_driver import SerialSensor
 from cellcal.errors import ConfigError
 from cellcal.procedures.cli import main
@@ -38,12 +41,49 @@ def test_read_stripe_json_and_out_of_range(capsys):
     assert all(len(p) == 3 and p[1] == 0.0 for p in readings[0]["points"])
 
 
+READING = re.compile(r"^reading (\d+): (-?[\d.]+) mm, spread ([\d.]+) mm \((\d+) rejected\)$")
+STRIPE = re.compile(r"^reading (\d+): (\d+) points, x (-?[\d.]+)\.\.(-?[\d.]+) mm, "
+                    r"z (-?[\d.]+)\.\.(-?[\d.]+) mm$")
+
+
 def test_read_text_in_mm_with_averaging(capsys):
-    with start_emulator("riftek-rf60x-modbus", modbus=True) as em:
-        assert main(["sensor", "read", "--profile", "riftek-rf60x-modbus", "--port", em.port,
-                     "--average", "3"]) == 0
-    out = capsys.readouterr().out
-    assert "reading 1: 55.0" in out and "mm" in out and "spread" in out
+    """Each reading's line carries the average and the spread of the kept reads in mm and the
+    number rejected, against what the emulated device measured (three reads within 10 um and
+    one 5 mm away, per reading)."""
+    good_m = [0.055, 0.05501, 0.05499]
+    seq = itertools.cycle(good_m + [0.060])
+    p = load_profile("riftek-rf60x-modbus")
+    step_mm = (p.range_m[1] - p.range_m[0]) / p.protocol.scale.divisor * 1e3  # the wire's step
+    with start_emulator(p, lambda: np.array([[0, 0, next(seq)]]), modbus=True) as em:
+        assert main(["sensor", "read", "--profile", p.name, "--port", em.port,
+                     "--average", "4", "--count", "2"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == f"{p.name} on {em.port} (device 1) (point)"
+    rows = [m.groups() for m in map(READING.match, lines) if m]
+    assert [r[0] for r in rows] == ["1", "2"]
+    for _, mean_mm, spread_mm, rejected in rows:
+        assert float(mean_mm) == pytest.approx(np.mean(good_m) * 1e3, abs=step_mm)
+        assert float(spread_mm) == pytest.approx(np.std(good_m, ddof=1) * 1e3, abs=step_mm)
+        assert rejected == "1"
+
+
+def test_read_text_of_a_stripe_gives_its_extent_in_mm(capsys):
+    p = load_profile("modbus-tcp-stripe")
+    n = p.protocol.pairs
+    x = np.linspace(-0.012, 0.009, n)
+    pts = np.column_stack([x, np.zeros(n), 0.2 + 0.03 * x])
+    with start_emulator(p, lambda: pts.copy()) as em:
+        assert main(["sensor", "read", "--profile", p.name, "--port", em.port,
+                     "--count", "2"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == f"{p.name} on {em.port} (device 1) (stripe)"
+    rows = [m.groups() for m in map(STRIPE.match, lines) if m]
+    assert [r[0] for r in rows] == ["1", "2"]
+    want = [x.min(), x.max(), pts[:, 2].min(), pts[:, 2].max()]
+    for row in rows:
+        assert int(row[1]) == n
+        np.testing.assert_allclose([float(v) for v in row[2:]], np.multiply(want, 1e3),
+                                   atol=p.protocol.unit_m * 1e3 + 5e-4)
 
 
 def test_read_errors_are_one_line(capsys):
