@@ -30,6 +30,11 @@ class DimetixEmulator(SerialEmulator):
         self.measure_s = measure_s
         self.aborted = 0
 
+    @property
+    def measuring(self) -> bool:
+        """A measurement is running (its reply not yet sent, not cancelled)."""
+        return self._pending is not None
+
     def _new_framer(self):
         return AsciiFramer("\r\n")
 

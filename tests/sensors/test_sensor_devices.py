@@ -75,30 +75,47 @@ def test_a_baumer_profile_reading_part_of_the_block_gets_an_error_not_a_number(t
 
 # Dimetix ---------------------------------------------------------------------------------
 
-def pty_lines(fd, timeout_s):
+def pty_read(fd, done, timeout_s=10.0):
+    """Bytes from the pty until ``done(bytes)`` (a whole reply): the reply decides, the
+    generous time-out only ends a test whose reply never comes."""
     out, deadline = b"", time.monotonic() + timeout_s
-    while (left := deadline - time.monotonic()) > 0:
+    while not done(out) and (left := deadline - time.monotonic()) > 0:
         ready, _, _ = select.select([fd], [], [], left)
-        if not ready:
-            break
-        out += os.read(fd, 256)
+        if ready:
+            out += os.read(fd, 4096)
     return out
+
+
+def pty_line(fd):
+    """Up to and including the first CR LF."""
+    return pty_read(fd, lambda b: b"\r\n" in b)
+
+
+def pty_p2_frame(fd):
+    """One Profiler 2 frame: STX, LEN, ..., 2 * LEN + 6 bytes in all."""
+    return pty_read(fd, lambda b: len(b) >= 2 and len(b) >= 2 * b[1] + 6)
 
 
 def test_dimetix_a_new_command_cancels_the_measurement():
     p = load_profile("dimetix-dls")
-    with start_emulator(p, point(1.2345), measure_s=0.4) as em:
+    # a measurement longer than the test: the stop/clear surely arrives while it runs
+    with start_emulator(p, point(1.2345), measure_s=60.0) as em:
         fd = os.open(em.port, os.O_RDWR | os.O_NOCTTY)
         try:
             import tty
             tty.setraw(fd)
             os.write(fd, b"s0g\r\n")
-            time.sleep(0.05)
+            t_end = time.monotonic() + 10.0
+            while not em.measuring:                      # the device took the command
+                assert time.monotonic() < t_end, "the measurement never started"
+                time.sleep(0.01)
             os.write(fd, b"s0c\r\n")  # stop/clear while measuring
-            got = pty_lines(fd, 1.0)
+            got = pty_line(fd)
+            measuring = em.measuring
         finally:
             os.close(fd)
-    assert got == b"g0?\r\n" and em.aborted == 1  # the measurement was never answered
+    # only the clear was answered; the measurement is gone, never to be answered
+    assert got == b"g0?\r\n" and em.aborted == 1 and not measuring
 
 
 def test_dimetix_driver_waits_for_a_slow_measurement_instead_of_resending():
@@ -141,11 +158,11 @@ def test_profiler2_answers_the_manuals_address_request_with_the_manuals_reply():
             import tty
             tty.setraw(fd)
             os.write(fd, bytes.fromhex("02 00 40 0B 03 4B"))
-            assert pty_lines(fd, 0.5) == bytes.fromhex("02 02 40 0B 03 06 20 00 03 6C")
+            assert pty_p2_frame(fd) == bytes.fromhex("02 02 40 0B 03 06 20 00 03 6C")
             os.write(fd, bytes.fromhex("02 03 00 02 03 06 20 04 7E 21 03 7F"))
-            reply = pty_lines(fd, 0.5)
+            reply = pty_p2_frame(fd)
             os.write(fd, bytes.fromhex("02 00 40 0B 03 4C"))  # a wrong sum
-            bad = pty_lines(fd, 0.5)
+            bad = pty_p2_frame(fd)
         finally:
             os.close(fd)
     assert reply[1] == 2 + 126 * 2 and len(reply) == 2 * reply[1] + 6
