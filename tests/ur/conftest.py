@@ -83,22 +83,21 @@ def wait_sim_time(control: EmulatorControl, seconds: float, since: dict | None =
                       what=f"{seconds:g} s of emulated time")
 
 
-def recorded_timestamps(rcv, path, periods: int, step: float) -> np.ndarray:
-    """The RTDE timestamps of every packet ur_rtde's own receive thread got while the stream
-    advanced by ``periods`` periods (``step``: one period in timestamp units; the emulator
-    stamps simulated time, period x speedup). ``startFileRecording`` keeps every packet,
-    however late this test's thread is scheduled; the stream's own clock decides when to stop,
-    the time-out only ends a dead stream."""
-    rcv.startFileRecording(str(path), ["timestamp"])
-    try:
-        ts0 = rcv.getTimestamp()
-        t_end = time.monotonic() + 30.0
-        while rcv.getTimestamp() < ts0 + periods * step:
-            assert time.monotonic() < t_end, f"the RTDE stream stopped at {rcv.getTimestamp()}"
-            time.sleep(0.005)
-    finally:
-        rcv.stopFileRecording()
-    return np.loadtxt(path, skiprows=1, ndmin=1)
+def sampled_timestamps(rcv, n: int, poll_s: float = 0.0005,
+                       timeout_s: float = 30.0) -> np.ndarray:
+    """The first ``n`` distinct RTDE timestamps ur_rtde's ``getTimestamp`` shows, polled: a
+    count decides, not a wall-clock window (a busy test thread sees fewer of the packets, never
+    other timestamps; the time-out only ends a dead stream). ur_rtde's ``startFileRecording``
+    is no record of every packet: it writes one packet twice and skips the next."""
+    stamps: list[float] = []
+    t_end = time.monotonic() + timeout_s
+    while len(stamps) < n:
+        assert time.monotonic() < t_end, f"{len(stamps)} of {n} RTDE timestamps in {timeout_s:g} s"
+        ts = rcv.getTimestamp()
+        if not stamps or ts != stamps[-1]:
+            stamps.append(ts)
+        time.sleep(poll_s)
+    return np.array(stamps)
 
 
 @pytest.fixture

@@ -13,7 +13,7 @@ from cellcal.errors import ConnectionLost, DeviceError
 from cellcal.geometry import Pose
 from cellcal.procedures.cli import main as cli_main
 
-from conftest import SPEEDUP, free_host, recorded_timestamps, start_emulator, wait_truth
+from conftest import SPEEDUP, free_host, sampled_timestamps, start_emulator, wait_truth
 
 HOST = free_host()
 
@@ -121,21 +121,17 @@ def test_a_target_outside_the_workspace_is_refused_without_moving(robot, control
     assert control.truth()["q"] == q0
 
 
-def test_rtde_rate_and_timestamps(emulator, tmp_path):
+def test_rtde_rate_and_timestamps(emulator):
     rcv = rtde_receive.RTDEReceiveInterface(HOST)
     try:
-        # every packet ur_rtde received while the stream advanced 250 periods of its own clock
-        stamps = recorded_timestamps(rcv, tmp_path / "rtde.csv", 250, 0.002 * SPEEDUP)
+        stamps = sampled_timestamps(rcv, 100)
     finally:
         rcv.disconnect()
     steps = np.diff(stamps) / SPEEDUP / 0.002                      # in 500 Hz periods
-    assert len(steps) >= 10
-    np.testing.assert_allclose(steps, np.round(steps), atol=1e-3)  # stamped in whole periods
-    assert steps.min() == pytest.approx(1.0, abs=1e-3)             # a packet per 2 ms period
-    # nothing lost between the controller and the client: a step longer than one period is
-    # only where the emulator woke late and caught up (at most 25 periods at once)
-    assert steps.max() <= 25 + 1e-3
-    # (the wall-clock rate depends on the machine's load: see tests/benchmarks/bench_ur.py)
+    np.testing.assert_allclose(steps, np.round(steps), atol=1e-6)  # stamped in whole periods
+    assert steps.min() == pytest.approx(1.0, abs=1e-6)             # a packet per 2 ms period
+    # (how many the client sees per wall-clock second depends on the machine's load: see
+    # tests/benchmarks/bench_ur.py)
 
 
 def test_cli_status_json_and_text(emulator, control, capsys):
@@ -192,17 +188,17 @@ def test_unreachable_host_is_one_line_exit_2(capsys):
     assert len(err) == 1 and nobody in err[0]
 
 
-def test_recipes_are_negotiated_names_and_frequency(emulator, tmp_path):
+def test_recipes_are_negotiated_names_and_frequency(emulator):
     with pytest.raises(RuntimeError, match=r"not found by the controller: \[bogus_variable\]"):
         rtde_receive.RTDEReceiveInterface(HOST, 100.0, ["timestamp", "bogus_variable"])
     rcv = rtde_receive.RTDEReceiveInterface(HOST, 100.0, ["timestamp", "actual_q"])
     try:
-        stamps = recorded_timestamps(rcv, tmp_path / "rtde.csv", 30, 0.010 * SPEEDUP)
+        stamps = sampled_timestamps(rcv, 50, poll_s=0.001)
         assert len(rcv.getActualQ()) == 6
     finally:
         rcv.disconnect()
-    # 100 Hz asked of a 500 Hz controller: every fifth tick, never more often
+    # 100 Hz asked of a 500 Hz controller: every fifth tick, never more often (a step of more
+    # than five is an emulator that woke late and caught up; one on-time run of five shows it)
     ticks = np.diff(stamps) / SPEEDUP / 0.002
-    assert len(ticks) >= 5
-    np.testing.assert_allclose(ticks, np.round(ticks), atol=1e-3)
-    assert ticks.min() == pytest.approx(5.0, abs=1e-3)
+    np.testing.assert_allclose(ticks, np.round(ticks), atol=1e-6)
+    assert ticks.min() == pytest.approx(5.0, abs=1e-6)

@@ -10,10 +10,10 @@ import rtde_receive
 
 from cellcal.errors import RobotFault
 
-from conftest import SPEEDUP, free_host, make_robot, recorded_timestamps, start_emulator
+from conftest import SPEEDUP, free_host, make_robot, sampled_timestamps, start_emulator
 
 
-def test_cb3_streams_at_125_hz_and_a_command_line_fault_fires(tmp_path):
+def test_cb3_streams_at_125_hz_and_a_command_line_fault_fires():
     host = free_host()
     emu = start_emulator(host, extra_args=["--version", "3.15.0.106"],
                          faults=["protective_stop@0.5"])
@@ -21,11 +21,10 @@ def test_cb3_streams_at_125_hz_and_a_command_line_fault_fires(tmp_path):
         robot = make_robot(host)
         try:
             assert robot.info.version == "3.15.0.106" and robot.info.model == "UR5"
-            # every packet ur_rtde received while the stream advanced 40 periods
-            stamps = recorded_timestamps(robot._rcv, tmp_path / "rtde.csv", 40, 0.008 * SPEEDUP)
+            stamps = sampled_timestamps(robot._rcv, 40)
             steps = np.diff(stamps) / SPEEDUP / 0.008       # in 125 Hz periods
-            assert steps.min() == pytest.approx(1.0, abs=1e-3) and len(steps) >= 5
-            np.testing.assert_allclose(steps, np.round(steps), atol=1e-3)  # whole periods
+            assert steps.min() == pytest.approx(1.0, abs=1e-6)
+            np.testing.assert_allclose(steps, np.round(steps), atol=1e-6)  # whole periods
             start = robot.read_state().T_base_flange
             with pytest.raises(RobotFault, match="protective stop"):
                 robot.move_l(start @ type(start).from_ur([0, 0, 0.05, 0, 0, 0]), 0.1, 0.5)
