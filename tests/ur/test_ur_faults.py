@@ -1,6 +1,7 @@
 """Each emulator fault ends in its clear error, with the robot stopped (real ur_rtde client)."""
 
 import _thread
+import signal
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -135,6 +136,9 @@ def test_ctrl_c_during_a_move_stops_the_robot(emulator, control, robot):
         if not left_move.is_set():
             _thread.interrupt_main()
 
+    # Python's own Ctrl-C handler, whatever this process inherited (a job started in the
+    # background of a shell ignores SIGINT, and interrupt_main then does nothing)
+    inherited = signal.signal(signal.SIGINT, signal.default_int_handler)
     watcher = threading.Thread(target=ctrl_c_mid_move, daemon=True)
     watcher.start()
     try:
@@ -143,6 +147,7 @@ def test_ctrl_c_during_a_move_stops_the_robot(emulator, control, robot):
     finally:
         left_move.set()
         watcher.join()
+        signal.signal(signal.SIGINT, inherited)
     truth = _wait_still(control)
     assert _part_way(truth, start, target)
     # a packet from after the arm came to rest has reached the client: it reads the truth
