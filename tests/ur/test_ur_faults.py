@@ -73,9 +73,11 @@ def test_a_move_that_never_finishes_times_out_and_is_stopped(emulator, control, 
 
 def test_data_that_stops_flowing_is_a_lost_link_and_the_robot_stops(emulator, control, robot):
     start, target = _target(robot)
-    control.fault("data_stop", at=0.2)             # slow move: 1 s of wall time
+    control.fault("data_stop", at=0.2)
+    # slow: 50 s of emulated motion (5 s of wall time), far longer than noticing the silence
+    # (stale_s, 0.3 s) and stopping, however busy the machine
     with pytest.raises(ConnectionLost, match=f"no RTDE data from {HOST}.*stopped through the dash"):
-        robot.move_l(target, 0.01, 0.5)
+        robot.move_l(target, 0.002, 0.5)
     truth = _wait_still(control)
     assert _part_way(truth, start, target)
     state = robot.read_state()                      # idle: one reconnect, then fresh data
@@ -83,10 +85,11 @@ def test_data_that_stops_flowing_is_a_lost_link_and_the_robot_stops(emulator, co
 
 
 def test_connection_dropped_mid_move_reconnects_once_and_stops(emulator, control, robot):
+    robot.stop_retry_s = 5.0          # the ports (0.4 s down) surely back within the retries
     start, target = _target(robot)
-    control.fault("drop", at=0.2, down_s=0.4)      # the ports are back within stop_retry_s
+    control.fault("drop", at=0.2, down_s=0.4)
     with pytest.raises(ConnectionLost, match=f"RTDE link to {HOST}.*lost.*stopped through the"):
-        robot.move_l(target, 0.01, 0.5)
+        robot.move_l(target, 0.002, 0.5)            # 50 s of emulated motion: stopped mid-way
     truth = _wait_still(control)
     assert _part_way(truth, start, target)
 
