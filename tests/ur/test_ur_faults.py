@@ -4,7 +4,6 @@ import _thread
 import signal
 import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -59,13 +58,23 @@ def test_a_move_that_never_finishes_times_out_and_is_stopped(emulator, control, 
     start, target = _target(robot, dz=-0.03)        # short: the deadline is in real time
     control.fault("stall", at=0.4)
     t0 = time.monotonic()
-    with ThreadPoolExecutor(1) as pool:             # a move that never ends fails, not hangs
-        move = pool.submit(robot.move_l, target, 0.1, 0.5)
-        with pytest.raises(DeviceTimeout, match="move_l did not finish within") as e:
-            move.result(timeout=60)
+    outcome: dict = {}
+
+    def move():
+        try:
+            outcome["state"] = robot.move_l(target, 0.1, 0.5)
+        except BaseException as e:  # noqa: BLE001 - judged below
+            outcome["error"] = e
+
+    worker = threading.Thread(target=move, daemon=True)  # a move that never ends fails the
+    worker.start()                                       # test instead of hanging it
+    worker.join(60)
+    assert not worker.is_alive(), "move_l still waits for a move that never finishes"
+    err = outcome.get("error")
+    assert isinstance(err, DeviceTimeout) and "move_l did not finish within" in str(err), outcome
     # the move's own deadline: 1.5 x its duration at the commanded speed + the margin (0.5 s)
-    assert e.value.seconds == pytest.approx(1.5 * trapezoid(0.03, 0.1, 0.5)[1] + 0.5)
-    assert time.monotonic() - t0 >= e.value.seconds  # not given up before it
+    assert err.seconds == pytest.approx(1.5 * trapezoid(0.03, 0.1, 0.5)[1] + 0.5)
+    assert time.monotonic() - t0 >= err.seconds     # not given up before it
     truth = _wait_still(control)
     assert _part_way(truth, start, target) and not truth["stalled"]
     robot.move_l(start, 0.1, 0.5)                   # the robot is usable again
