@@ -93,9 +93,12 @@ def _quiet_stdout() -> None:
 def run_command(args) -> int:
     """Run the command's handler under the common error handling (see the module doc)."""
     name = args.command
-    old = None
+    old = old_int = None
     if threading.current_thread() is threading.main_thread():
         old = signal.signal(signal.SIGTERM, _on_sigterm)
+        # a run started from a script or a background job inherits SIGINT ignored: Ctrl-C
+        # (or kill -INT) must still stop the robot and keep the dataset
+        old_int = signal.signal(signal.SIGINT, signal.default_int_handler)
     from cellcal.drivers.client_output import quiet_client_output  # noqa: PLC0415
 
     try:
@@ -117,6 +120,8 @@ def run_command(args) -> int:
     finally:
         if old is not None:
             signal.signal(signal.SIGTERM, old)
+        if old_int is not None:
+            signal.signal(signal.SIGINT, old_int)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -26,11 +26,15 @@ from free_address import free_address
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
 
 
-def _calibrate_process(cell: Path, out: Path, *extra: str) -> subprocess.Popen:
+def _calibrate_process(cell: Path, out: Path, *extra: str,
+                       sigint_ignored: bool = False) -> subprocess.Popen:
+    """``sigint_ignored``: started as a script's or a background job's child is, with SIGINT
+    ignored (cellcal must still take Ctrl-C)."""
     return subprocess.Popen([sys.executable, "-m", "cellcal.procedures.cli", "calibrate",
                              "--config", str(cell), "--yes", "--out", str(out), *extra],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                            env=ENV)
+                            env=ENV, preexec_fn=(lambda: signal.signal(
+                                signal.SIGINT, signal.SIG_IGN)) if sigint_ignored else None)
 
 
 def _wait(cond, timeout_s: float, what: str):
@@ -79,7 +83,7 @@ def test_demo_json_and_truth_within_reported_sigma(tmp_path, capsys):
 @pytest.mark.slow
 def test_ctrl_c_mid_move_leaves_the_robot_stopped(tmp_path):
     with emulated_cell(tmp_path, speedup=0.5) as cell:
-        proc = _calibrate_process(cell.path, tmp_path / "run")
+        proc = _calibrate_process(cell.path, tmp_path / "run", sigint_ignored=True)
         try:
             # wait for a plan move (after the first recorded pose, so not the move home)
             ds = tmp_path / "run" / "calibration.jsonl"
