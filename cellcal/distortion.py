@@ -21,11 +21,12 @@ from __future__ import annotations
 import numpy as np
 
 from cellcal import gls
+from cellcal.empirical import jackknife
 from cellcal.model import Batch, Problem, State, evaluate, point_gradient_sensor
 from cellcal.noise import NoiseModel
 
-Z_LIMIT = 4.0              # the amplitude against its own one-sigma, and ...
-SHIFT_LIMIT = 1.0          # ... what freeing it moves in the result, in the result's one-sigma,
+Z_LIMIT = 5.0              # the amplitude against its own one-sigma, and ...
+SHIFT_LIMIT = 2.0          # ... what freeing it moves in the result, in the result's one-sigma,
 SHARE_LIMIT = 0.3          # ... or the share of the residuals' rms it takes away (plain weights)
 MAX_POINTS = 30000
 
@@ -96,7 +97,10 @@ def sensor_distortions(problem: Problem, batch: Batch, state: State, noise: Nois
             if not H[P + i, P + i] > 0 or 1.0 / max(cov[-1, -1], 1e-300) < 1e-6 * H[P + i, P + i]:
                 continue
             step = -cov @ g[sel]
-            amp, std = float(step[-1]), float(np.sqrt(max(cov[-1, -1], 0.0)))
+            amp, std_model = float(step[-1]), float(np.sqrt(max(cov[-1, -1], 0.0)))
+            std_jk = _jackknife_std(C, P, k, [t for t in taken] + [i], inliers, batch.mask,
+                                    noise, H[np.ix_(sel, sel)])
+            std = max(std_model, std_jk)
             z = abs(amp) / std if std > 0 else 0.0
             shift = [None if j is None else float(step[j] - step0[j]) for j in pose_index]
             sig = max([abs(v) / s for v, s in zip(shift, std_pose)
@@ -105,6 +109,7 @@ def sensor_distortions(problem: Problem, batch: Batch, state: State, noise: Nois
             if z > Z_LIMIT and (sig > SHIFT_LIMIT or explained > SHARE_LIMIT) and \
                     (best is None or z > best["z"]):
                 best = {"name": names[i], "amplitude": amp, "std": std, "z": z,
+                        "std_model": std_model, "std_jackknife": std_jk,
                         "effect_m": abs(amp) * float(np.sqrt(np.mean(S[..., i][m] ** 2))),
                         "shift": shift, "shift_sigmas": sig, "rms_explained": explained,
                         "_i": i}
@@ -112,6 +117,31 @@ def sensor_distortions(problem: Problem, batch: Batch, state: State, noise: Nois
             return out
         taken.append(best.pop("_i"))
         out.append(best)
+
+
+class _Columns:
+    """Per-pose grams of fixed columns ``C (n, m, Q)``, as a linearisation offers them."""
+
+    def __init__(self, C: np.ndarray):
+        self.C = C
+
+    def grams(self, w: np.ndarray) -> np.ndarray:
+        return np.matmul((self.C * w[..., None]).transpose(0, 2, 1), self.C)
+
+
+def _jackknife_std(C, P: int, k: int, chosen: list, inliers, mask, noise, H_sel) -> float:
+    """The leave-one-pose-out one-sigma of the last of ``chosen`` distortions, estimated with
+    the pose and the other chosen ones (``cellcal.empirical``): real arms' systematic errors,
+    which the noise model does not hold, spread it too. 0 when it cannot be computed."""
+    cols = list(range(1 + P)) + [1 + P + c for c in chosen] + \
+        list(range(1 + P + k, C.shape[-1]))
+    Ps = P + len(chosen)
+    d = np.sqrt(np.maximum(np.diag(H_sel), 1e-300))
+    w, U = np.linalg.eigh(H_sel / np.outer(d, d))
+    keep = w > 1e-10 * max(w.max(), 1e-300)
+    basis, _ = np.linalg.qr(U[:, keep] * d[:, None])
+    jk = jackknife(_Columns(C[..., cols]), inliers.astype(float), mask, noise, Ps, basis)
+    return float(jk.std_free[-1]) if jk is not None and np.isfinite(jk.std_free[-1]) else 0.0
 
 
 def _gain(H: np.ndarray, g: np.ndarray, sel: list) -> float:
