@@ -56,21 +56,56 @@ def jackknife(lin, hard: np.ndarray, mask: np.ndarray, noise: NoiseModel, P: int
     H, g = Hk.sum(axis=0), gk.sum(axis=0)
     Z1 = _group_sums(lin.grams(np.where(mask, hard, 0.0)), groups)       # unit weights
     counts = np.array([np.where(mask, hard, 0.0)[gr].sum() for gr in groups])
-    D = np.zeros((K, P))
+    Hb = basis.T @ H @ basis
+    q = basis.shape[1]
+    Y = np.zeros((K, q))
+    S1, SU = np.zeros((q, q)), np.zeros((q, q))
+    UHU = np.zeros((q, q))
+    Hb_inv = np.linalg.pinv(Hb)
     ss = 0.0
     gss = np.zeros(K)
     for k in range(K):
         A = basis.T @ (H - Hk[k]) @ basis
+        Hkb = basis.T @ Hk[k] @ basis
         try:
-            y = np.linalg.solve(A, -(basis.T @ (g - gk[k])))
+            A_inv = np.linalg.inv(A)
         except np.linalg.LinAlgError:
-            y = np.linalg.lstsq(A, -(basis.T @ (g - gk[k])), rcond=None)[0]
-        d = basis @ y
-        D[k] = d
+            A_inv = np.linalg.pinv(A)
+        Y[k] = -A_inv @ (basis.T @ (g - gk[k]))
+        U = A_inv @ Hkb
+        S1 += U @ A_inv
+        SU += U
+        UHU += U @ Hb_inv @ U.T
+        d = basis @ Y[k]
         Zk = Z1[k]
         gss[k] = Zk[0, 0] + 2 * d @ Zk[1:1 + P, 0] + d @ Zk[1:1 + P, 1:1 + P] @ d
         ss += gss[k]
-    var = (K - 1) / K * ((D - D.mean(axis=0)) ** 2).sum(axis=0)
+    Yc = Y - Y.mean(axis=0)
+    V = (K - 1) / K * Yc.T @ Yc
+    # what V would be on average if the weights were the truth: with few poses, each carrying
+    # much of some direction, the jackknife overstates the spread (its leverage bias)
+    E = (K - 1) / K * (S1 - UHU - (S1 - SU @ Hb_inv @ SU.T) / K)
+    V = _calibrated(V, E, Hb)
+    var = np.maximum(np.einsum("pi,ij,pj->p", basis, V, basis), 0.0)
     pe = float(np.sqrt(max(ss, 0.0) / max(counts.sum(), 1.0)))
     return Jackknife(np.sqrt(var), pe, K, gss, counts)
 
+
+def _calibrated(V: np.ndarray, E: np.ndarray, H: np.ndarray) -> np.ndarray:
+    """``L V L^T`` with ``L E L^T = H^-1``: the jackknife freed of the bias it would have if
+    the weights were the truth (``E``: its expectation then, ``H^-1`` the model covariance);
+    a spread the model does not explain stays in it. ``V`` unchanged when ``E`` is not
+    positive definite."""
+    d = np.sqrt(np.maximum(np.diag(H), 1e-300))          # Jacobi scaling (m and rad mixed)
+    dd = np.outer(d, d)
+    w, U = np.linalg.eigh(0.5 * (H + H.T) / dd)
+    if w.min() <= 1e-12 * w.max():
+        return V
+    H_half = (U * np.sqrt(w)) @ U.T
+    H_mhalf = (U / np.sqrt(w)) @ U.T
+    T = H_half @ (0.5 * (E + E.T) * dd) @ H_half
+    wt, Ut = np.linalg.eigh(T)
+    if wt.min() <= 1e-12 * max(wt.max(), 1e-300):
+        return V
+    L = H_mhalf @ ((Ut / np.sqrt(wt)) @ Ut.T) @ H_half
+    return (L @ (V * dd) @ L.T) / dd

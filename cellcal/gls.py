@@ -87,12 +87,23 @@ def robust_weights(z: np.ndarray, mask: np.ndarray, loss: str) -> np.ndarray:
     return np.where(mask, w, 0.0)
 
 
+FLOOR_SE = 0.5    # a robot variance estimated below this many of its standard errors is set there
+VC_ITERATIONS = 3
+
+
 def estimate_noise(Z1: np.ndarray, counts: np.ndarray, P: int, prior: NoiseModel,
                    n_params: int) -> NoiseModel:
     """Variance components from the inliers' unweighted grams ``Z1`` (``dinv = 1``) of
-    ``[r | J | G]``: the sensor part from what the robot's rank-6 subspace of each pose cannot
-    explain, the robot part from the rest. Where the data cannot separate them (one point per
-    pose), the prior's ratio is kept and only the scale is fitted. ``counts``: inliers per pose."""
+    ``[r | J | G]`` at a fit weighted with ``prior`` (``counts``: inliers per pose). With a
+    robot part in ``prior`` and enough points per pose, the sensor, robot position and robot
+    orientation variances are estimated separately (``variance_components``); otherwise (one
+    point per pose, or plain per-point weights) the prior's ratio is kept: plain weights get
+    the sensor part from what each pose's robot subspace cannot explain, one point per pose
+    only a common scale."""
+    if prior.robot_position_m > 0 or prior.robot_orientation_rad > 0:
+        est = variance_components(Z1, counts, P, prior)
+        if est is not None:
+            return est
     sc = prior.robot_sqrt_cov
     g = slice(1 + P, 7 + P)
     GG = Z1[:, g, g] * np.outer(sc, sc)                       # Gs^T Gs
@@ -107,15 +118,9 @@ def estimate_noise(Z1: np.ndarray, counts: np.ndarray, P: int, prior: NoiseModel
     tr_robot = float(np.trace(GG, axis1=1, axis2=2).sum())
     total_dof = max(perp_dof + par_dof - n_params, 1.0)
     if perp_dof > n_params + 10:
-        # the fitted parameters act mostly like flange errors (they lie in each pose's robot
-        # subspace): the robot part loses their degrees of freedom (dof_factor)
         frac = max(perp_dof - n_params * perp_dof / (perp_dof + par_dof), 1.0)
         s2_sensor = perp_ss / frac
         dof_factor = par_dof / max(par_dof - n_params, 0.25 * par_dof, 1.0)
-        split = _robot_split(Z1[:, g, g], Z1[:, g, 0], s2_sensor, dof_factor, prior)
-        if split is not None:
-            return NoiseModel(max(np.sqrt(s2_sensor), 1e-7), *split)
-        # par_ss ~ s2_sensor * par_dof + robot_scale^2 * tr_robot
         robot_scale2 = max((par_ss * dof_factor - s2_sensor * par_dof) / max(tr_robot, 1e-30),
                            1e-4)
         return NoiseModel(max(np.sqrt(s2_sensor), 1e-7),
@@ -127,32 +132,124 @@ def estimate_noise(Z1: np.ndarray, counts: np.ndarray, P: int, prior: NoiseModel
     return prior.scaled(f, f)
 
 
-def _robot_split(GG: np.ndarray, Gr: np.ndarray, s2: float, dof_factor: float,
-                 prior: NoiseModel):
-    """The robot's position and orientation variances estimated separately (MINQUE-like):
-    with ``Gp, Gw`` the position and rotation columns of each pose's ``G`` (unscaled),
-    ``E|Gp^T r|^2 = s2 tr(Gp^T Gp) + a |Gp^T Gp|^2 + b |Gp^T Gw|^2`` and likewise for ``Gw``;
-    the two sums over poses give ``a, b`` (m^2, rad^2), corrected by ``dof_factor`` for what
-    the fit absorbed. None when the poses cannot separate them (or the prior has no robot
-    part); then the prior's ratio is kept."""
-    if prior.robot_position_m <= 0 or prior.robot_orientation_rad <= 0:
+def variance_components(Z1: np.ndarray, counts: np.ndarray, P: int, fit_noise: NoiseModel,
+                        iterations: int = VC_ITERATIONS) -> NoiseModel | None:
+    """Sensor, robot position and robot orientation variances ``theta = (s2, a, b)`` (m^2, m^2,
+    rad^2) from the residuals of a fit weighted with ``fit_noise``, unbiased for the degrees of
+    freedom the fit took (MINQUE, iterated towards REML without refitting): a pose's
+    covariance is ``s2 I + a Gp Gp^T + b Gw Gw^T``, the fitted residuals are ``r = M e`` with
+    ``M = I - J H^+ J^T Sf^-1``, and each quadratic form ``y_k = r^T A_k r`` (``A_k = S^-1 V_k
+    S^-1`` at the current estimate S) has the expectation ``sum_l theta_l tr(A_k M V_l M^T)``,
+    solved for theta. A robot variance below ``FLOOR_SE`` of its standard error
+    (``sqrt(2 (F^-1)_kk)``) is set there (it is not seen, which is not "none"), the others
+    refitted. Every product is an operator ``alpha I + C X C^T`` over the columns ``C = [r | J |
+    G]``, so all of it runs on the per-pose grams. None when the data cannot separate them."""
+    n, Q, _ = Z1.shape
+    if n == 0 or P + 7 != Q:
         return None
-    Gpp, Gpw, Gww = GG[:, :3, :3], GG[:, :3, 3:], GG[:, 3:, 3:]
-    qp = float(np.einsum("nk,nk->", Gr[:, :3], Gr[:, :3])) * dof_factor
-    qw = float(np.einsum("nk,nk->", Gr[:, 3:], Gr[:, 3:])) * dof_factor
-    f = lambda A, B: float(np.einsum("nij,nij->", A, B))          # noqa: E731
-    M = np.array([[f(Gpp, Gpp), f(Gpw, Gpw)], [f(Gpw, Gpw), f(Gww, Gww)]])
-    rhs = np.array([qp - s2 * np.trace(Gpp, axis1=1, axis2=2).sum(),
-                    qw - s2 * np.trace(Gww, axis1=1, axis2=2).sum()])
-    D = np.sqrt(np.abs(np.diag(M))) + 1e-300
-    Ms = M / np.outer(D, D)
-    if np.linalg.cond(Ms) > 1e4:
+    g = slice(1 + P, 7 + P)
+    counts = np.asarray(counts, dtype=float)
+    zero, one = np.zeros(n), np.ones(n)
+    Xp, Xw = np.zeros((Q, Q)), np.zeros((Q, Q))
+    Xp[1 + P:4 + P, 1 + P:4 + P] = np.eye(3)
+    Xw[4 + P:7 + P, 4 + P:7 + P] = np.eye(3)
+    V = [(one, np.zeros((n, Q, Q))), (zero, np.broadcast_to(Xp, (n, Q, Q))),
+         (zero, np.broadcast_to(Xw, (n, Q, Q)))]
+    Sf = _inverse_op(Z1, g, fit_noise)
+    Hp = _observable_pinv(_sandwich_J(Sf, Z1, P))
+    SfV = [_mul(Sf, v, Z1) for v in V]
+    Nf = [_sandwich_J(_mul(sv, Sf, Z1), Z1, P) for sv in SfV]
+    noise = fit_noise
+    theta = None
+    for _ in range(iterations):
+        S = _inverse_op(Z1, g, noise)
+        A = [_mul(_mul(S, v, Z1), S, Z1) for v in V]
+        y = np.array([_quad_r(a, Z1) for a in A])
+        F = np.empty((3, 3))
+        for k in range(3):
+            Bk = _sandwich_J(A[k], Z1, P)
+            for m in range(3):
+                F[k, m] = (_trace(_mul(A[k], V[m], Z1), Z1, counts).sum()
+                           - 2.0 * np.trace(Hp @ _sandwich_J(_mul(SfV[m], A[k], Z1), Z1, P))
+                           + np.trace(Hp @ Nf[m] @ Hp @ Bk))
+        theta = _floored_solve(F, y)
+        if theta is None:
+            return None
+        noise = NoiseModel(float(np.sqrt(theta[0])), float(np.sqrt(theta[1])),
+                           float(np.sqrt(theta[2])))
+    return noise
+
+
+def _floored_solve(F: np.ndarray, y: np.ndarray) -> np.ndarray | None:
+    """``F theta = y`` with each robot variance (entries 1, 2) at least ``FLOOR_SE`` of its
+    standard error; None when ``F`` is singular or the sensor variance is not positive."""
+    D = np.sqrt(np.abs(np.diag(F))) + 1e-300
+    Fs = F / np.outer(D, D)
+    if not np.all(np.isfinite(Fs)) or np.linalg.cond(Fs) > 1e10:
         return None
-    ab = np.linalg.solve(Ms, rhs / D) / D
-    if not np.all(np.isfinite(ab)) or ab.max() <= 0:
+    cov = 2.0 * np.linalg.inv(Fs) / np.outer(D, D)
+    floor = FLOOR_SE * np.sqrt(np.maximum(np.diag(cov), 0.0))
+    fixed: dict[int, float] = {}
+    while True:
+        free = [k for k in range(3) if k not in fixed]
+        rhs = y[free] - sum((F[free, k] * v for k, v in fixed.items()), np.zeros(len(free)))
+        sol = np.linalg.solve(F[np.ix_(free, free)], rhs)
+        theta = np.zeros(3)
+        theta[free] = sol
+        for k, v in fixed.items():
+            theta[k] = v
+        low = [k for k in free if k > 0 and theta[k] < floor[k]]
+        if not low:
+            break
+        k = min(low, key=lambda j: theta[j] - floor[j])
+        fixed[k] = float(floor[k])
+    if not np.all(np.isfinite(theta)) or theta[0] <= 0:
         return None
-    floor_p, floor_w = (prior.robot_position_m * 1e-2) ** 2, (prior.robot_orientation_rad * 1e-2) ** 2
-    return float(np.sqrt(max(ab[0], floor_p))), float(np.sqrt(max(ab[1], floor_w)))
+    return theta
+
+
+def _inverse_op(Z: np.ndarray, g: slice, noise: NoiseModel):
+    """Every pose's ``Sigma^-1 = (1/s2) I + C X C^T`` (Woodbury) as an operator ``(alpha, X)``
+    over the gram's columns ``C`` (X nonzero in the G block only)."""
+    n, Q, _ = Z.shape
+    s2 = max(noise.sensor_m, 1e-12) ** 2
+    ss = np.outer(noise.robot_sqrt_cov, noise.robot_sqrt_cov)
+    K = Z[:, g, g] * ss / s2 + np.eye(6)
+    X = np.zeros((n, Q, Q))
+    X[:, g, g] = -np.linalg.inv(K) * ss / s2 ** 2
+    return np.full(n, 1.0 / s2), X
+
+
+def _mul(a, b, Z):
+    """The product of two per-pose operators ``alpha I + C X C^T`` (``Z = C^T C``)."""
+    (a1, X1), (a2, X2) = a, b
+    return a1 * a2, a1[:, None, None] * X2 + a2[:, None, None] * X1 + X1 @ Z @ X2
+
+
+def _trace(op, Z, counts):
+    a, X = op
+    return a * counts + np.einsum("nij,nji->n", X, Z)
+
+
+def _sandwich_J(op, Z, P):
+    """``sum_i J_i^T O_i J_i`` (P, P)."""
+    a, X = op
+    ZJ = Z[:, :, 1:1 + P]
+    return (a[:, None, None] * Z[:, 1:1 + P, 1:1 + P] + ZJ.transpose(0, 2, 1) @ X @ ZJ).sum(0)
+
+
+def _quad_r(op, Z):
+    """``sum_i r_i^T O_i r_i``."""
+    a, X = op
+    return float((a * Z[:, 0, 0] + np.einsum("ni,nij,nj->n", Z[:, :, 0], X, Z[:, :, 0])).sum())
+
+
+def _observable_pinv(H: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+    """The pseudo-inverse of a Jacobi-scaled information matrix (what the fit could move)."""
+    d = np.sqrt(np.maximum(np.diag(H), 1e-300))
+    w, U = np.linalg.eigh(H / np.outer(d, d))
+    keep = w > tol * max(w.max(), 1e-300)
+    return (U[:, keep] / w[keep]) @ U[:, keep].T / np.outer(d, d)
 
 
 def per_pose_gradient(Z: np.ndarray, P: int, noise: NoiseModel) -> np.ndarray:

@@ -44,7 +44,7 @@ class LocalFit:
     history: list[float]
 
 
-MODEL_MARGIN = 0.90      # plain weights are chosen when they predict held-out poses 10 % better
+MODEL_MARGIN = 0.98      # plain weights are chosen when they predict held-out poses 2 % better
 PLAIN_WIDEN = 1.5       # plain weights: robot error shows as per-pose offsets (heavier tails)
 
 
@@ -459,14 +459,14 @@ def refine_and_judge(problem, batch, sub, dataset, fits: dict, weights: str, emp
             or jks.get("model") is None:
         chosen = "model"
     else:
-        # plain weights are chosen when they predict held-out poses clearly better (by
-        # 10 %: the figure is noisy with few poses); otherwise the per-pose model
+        # plain weights are chosen when they predict held-out poses better (by more than
+        # 2 %, within the figure's noise); otherwise the per-pose model
         better = jks["plain"].prediction_error_m < MODEL_MARGIN * jks["model"].prediction_error_m
         chosen = "plain" if better else "model"
     fit = fits[chosen]
     if sub is not batch:
-        fit = _fit(problem, batch, fit.state, fit.noise, chosen != "given", max_iter=8,
-                   loss0="tukey")
+        # the noise judged on the subsample is kept: what was chosen is what is polished
+        fit = _fit(problem, batch, fit.state, fit.noise, False, max_iter=8, loss0="tukey")
         if empirical:
             jks[chosen] = _jackknife_of(problem, batch, fit)
     model_noise = fits["model"].noise if "model" in fits else fit.noise
