@@ -89,6 +89,7 @@ def robust_weights(z: np.ndarray, mask: np.ndarray, loss: str) -> np.ndarray:
 
 FLOOR_SE = 0.5    # a robot variance estimated below this many of its standard errors is set there
 VC_ITERATIONS = 3
+MAX_VC_POSES = 120    # poses whose quadratic forms estimate the noise (all absorb the fit)
 
 
 def estimate_noise(Z1: np.ndarray, counts: np.ndarray, P: int, prior: NoiseModel,
@@ -142,42 +143,82 @@ def variance_components(Z1: np.ndarray, counts: np.ndarray, P: int, fit_noise: N
     S^-1`` at the current estimate S) has the expectation ``sum_l theta_l tr(A_k M V_l M^T)``,
     solved for theta. A robot variance below ``FLOOR_SE`` of its standard error
     (``sqrt(2 (F^-1)_kk)``) is set there (it is not seen, which is not "none"), the others
-    refitted. Every product is an operator ``alpha I + C X C^T`` over the columns ``C = [r | J |
-    G]``, so all of it runs on the per-pose grams. None when the data cannot separate them."""
+    refitted. Every product is a per-pose operator ``alpha I + G X G^T`` (X 6 x 6), so all of it
+    runs on the per-pose grams. None when the data cannot separate them."""
     n, Q, _ = Z1.shape
     if n == 0 or P + 7 != Q:
         return None
     g = slice(1 + P, 7 + P)
-    counts = np.asarray(counts, dtype=float)
-    zero, one = np.zeros(n), np.ones(n)
-    Xp, Xw = np.zeros((Q, Q)), np.zeros((Q, Q))
-    Xp[1 + P:4 + P, 1 + P:4 + P] = np.eye(3)
-    Xw[4 + P:7 + P, 4 + P:7 + P] = np.eye(3)
-    V = [(one, np.zeros((n, Q, Q))), (zero, np.broadcast_to(Xp, (n, Q, Q))),
-         (zero, np.broadcast_to(Xw, (n, Q, Q)))]
-    Sf = _inverse_op(Z1, g, fit_noise)
-    Hp = _observable_pinv(_sandwich_J(Sf, Z1, P))
-    SfV = [_mul(Sf, v, Z1) for v in V]
-    Nf = [_sandwich_J(_mul(sv, Sf, Z1), Z1, P) for sv in SfV]
+    GG_all, GJ_all = Z1[:, g, g], Z1[:, g, 1:1 + P]
+    # the fit's covariance and what it absorbs, over every pose
+    a_f, X_f = _inverse_op(GG_all, fit_noise)
+    W = X_f @ GJ_all                                             # (n, 6, P)
+    H = np.einsum("n,nij->ij", a_f, Z1[:, 1:1 + P, 1:1 + P]) + \
+        np.einsum("nki,nkj->ij", GJ_all, W)
+    Hp = _observable_pinv(H)
+    SJ = a_f[:, None, None] * GJ_all + GG_all @ W                # G^T Sf J
+    Nf = [_sfsf(a_f, Z1, P, W, GG_all, GJ_all),                   # sum J^T Sf V_l Sf J
+          np.einsum("nki,nkj->ij", SJ[:, :3], SJ[:, :3]),
+          np.einsum("nki,nkj->ij", SJ[:, 3:], SJ[:, 3:])]
+    # the quadratic forms on at most MAX_VC_POSES poses (still unbiased; cheap for thousands)
+    rows = np.unique(np.linspace(0, n - 1, min(n, MAX_VC_POSES)).round().astype(int))
+    Z = Z1[rows]
+    m = len(rows)
+    GG, GJ, Gr = Z[:, g, g], Z[:, g, 1:1 + P], Z[:, g, 0]
+    counts = np.asarray(counts, dtype=float)[rows]
+    zero, one = np.zeros(m), np.ones(m)
+    Ep, Ew = np.diag([1.0, 1, 1, 0, 0, 0]), np.diag([0.0, 0, 0, 1, 1, 1])
+    V = [(one, np.zeros((m, 6, 6))), (zero, np.broadcast_to(Ep, (m, 6, 6))),
+         (zero, np.broadcast_to(Ew, (m, 6, 6)))]
+    Qh = GJ @ Hp @ GJ.transpose(0, 2, 1)                          # G^T J Hp J^T G
+    hJ = np.einsum("ij,nji->n", Hp, Z[:, 1:1 + P, 1:1 + P])      # tr(Hp J^T J)
+
+    def mul(x, y):
+        return x[0] * y[0], x[0][:, None, None] * y[1] + y[0][:, None, None] * x[1] + \
+            x[1] @ GG @ y[1]
+
+    def trace(x, y):                                             # sum_i tr(O1 O2)
+        XG1, XG2 = x[1] @ GG, y[1] @ GG
+        return float((x[0] * y[0] * counts).sum() + np.einsum("n,nii->", y[0], XG1)
+                     + np.einsum("n,nii->", x[0], XG2) + np.einsum("nij,nji->", XG1, XG2))
+
+    def hp_trace(x, y):                                          # tr(Hp sum_i J^T O1 O2 J)
+        a12, X12 = mul(x, y)
+        return float((a12 * hJ).sum() + np.einsum("nij,nji->", X12, Qh))
+
+    def sandwich(op):
+        return np.einsum("n,nij->ij", op[0], Z[:, 1:1 + P, 1:1 + P]) + \
+            np.einsum("nki,nkl,nlj->ij", GJ, op[1], GJ, optimize=True)
+
+    def quad_r(op):
+        return float((op[0] * Z[:, 0, 0]).sum() + np.einsum("ni,nij,nj->", Gr, op[1], Gr))
+
+    Sf = (a_f[rows], X_f[rows])
+    SfV = [mul(Sf, v) for v in V]
     noise = fit_noise
-    theta = None
     for _ in range(iterations):
-        S = _inverse_op(Z1, g, noise)
-        A = [_mul(_mul(S, v, Z1), S, Z1) for v in V]
-        y = np.array([_quad_r(a, Z1) for a in A])
+        S = _inverse_op(GG, noise)
+        A = [mul(mul(S, v), S) for v in V]
+        y = np.array([quad_r(a) for a in A])
         F = np.empty((3, 3))
         for k in range(3):
-            Bk = _sandwich_J(A[k], Z1, P)
-            for m in range(3):
-                F[k, m] = (_trace(_mul(A[k], V[m], Z1), Z1, counts).sum()
-                           - 2.0 * np.trace(Hp @ _sandwich_J(_mul(SfV[m], A[k], Z1), Z1, P))
-                           + np.trace(Hp @ Nf[m] @ Hp @ Bk))
+            Bk = sandwich(A[k])
+            for j in range(3):
+                F[k, j] = (trace(A[k], V[j]) - 2.0 * hp_trace(SfV[j], A[k])
+                           + np.trace(Hp @ Nf[j] @ Hp @ Bk))
         theta = _floored_solve(F, y)
         if theta is None:
             return None
         noise = NoiseModel(float(np.sqrt(theta[0])), float(np.sqrt(theta[1])),
                            float(np.sqrt(theta[2])))
     return noise
+
+
+def _sfsf(a, Z1, P, W, GG, GJ):
+    """``sum_i J^T Sf^-2 J`` with ``Sf^-1 = a I + G X G^T`` and ``W = X G^T J``."""
+    JJ = Z1[:, 1:1 + P, 1:1 + P]
+    GJW = np.einsum("n,nki,nkj->ij", a, GJ, W)
+    return np.einsum("n,nij->ij", a ** 2, JJ) + GJW + GJW.T + np.einsum("nki,nkj->ij", W, GG @ W)
 
 
 def _floored_solve(F: np.ndarray, y: np.ndarray) -> np.ndarray | None:
@@ -208,40 +249,14 @@ def _floored_solve(F: np.ndarray, y: np.ndarray) -> np.ndarray | None:
     return theta
 
 
-def _inverse_op(Z: np.ndarray, g: slice, noise: NoiseModel):
-    """Every pose's ``Sigma^-1 = (1/s2) I + C X C^T`` (Woodbury) as an operator ``(alpha, X)``
-    over the gram's columns ``C`` (X nonzero in the G block only)."""
-    n, Q, _ = Z.shape
+def _inverse_op(GG: np.ndarray, noise: NoiseModel):
+    """Every pose's ``Sigma^-1 = (1/s2) I + G X G^T`` (Woodbury) as an operator ``(alpha, X)``
+    (``GG = G^T G`` per pose, X (n, 6, 6))."""
+    n = len(GG)
     s2 = max(noise.sensor_m, 1e-12) ** 2
     ss = np.outer(noise.robot_sqrt_cov, noise.robot_sqrt_cov)
-    K = Z[:, g, g] * ss / s2 + np.eye(6)
-    X = np.zeros((n, Q, Q))
-    X[:, g, g] = -np.linalg.inv(K) * ss / s2 ** 2
-    return np.full(n, 1.0 / s2), X
-
-
-def _mul(a, b, Z):
-    """The product of two per-pose operators ``alpha I + C X C^T`` (``Z = C^T C``)."""
-    (a1, X1), (a2, X2) = a, b
-    return a1 * a2, a1[:, None, None] * X2 + a2[:, None, None] * X1 + X1 @ Z @ X2
-
-
-def _trace(op, Z, counts):
-    a, X = op
-    return a * counts + np.einsum("nij,nji->n", X, Z)
-
-
-def _sandwich_J(op, Z, P):
-    """``sum_i J_i^T O_i J_i`` (P, P)."""
-    a, X = op
-    ZJ = Z[:, :, 1:1 + P]
-    return (a[:, None, None] * Z[:, 1:1 + P, 1:1 + P] + ZJ.transpose(0, 2, 1) @ X @ ZJ).sum(0)
-
-
-def _quad_r(op, Z):
-    """``sum_i r_i^T O_i r_i``."""
-    a, X = op
-    return float((a * Z[:, 0, 0] + np.einsum("ni,nij,nj->n", Z[:, :, 0], X, Z[:, :, 0])).sum())
+    K = GG * ss / s2 + np.eye(6)
+    return np.full(n, 1.0 / s2), -np.linalg.inv(K) * ss / s2 ** 2
 
 
 def _observable_pinv(H: np.ndarray, tol: float = 1e-9) -> np.ndarray:

@@ -44,7 +44,7 @@ class LocalFit:
     history: list[float]
 
 
-MODEL_MARGIN = 0.98      # plain weights are chosen when they predict held-out poses 2 % better
+MODEL_MARGIN = 0.95      # plain weights are chosen when they predict held-out poses 5 % better
 PLAIN_WIDEN = 1.5       # plain weights: robot error shows as per-pose offsets (heavier tails)
 
 
@@ -459,8 +459,9 @@ def refine_and_judge(problem, batch, sub, dataset, fits: dict, weights: str, emp
             or jks.get("model") is None:
         chosen = "model"
     else:
-        # plain weights are chosen when they predict held-out poses better (by more than
-        # 2 %, within the figure's noise); otherwise the per-pose model
+        # plain weights are chosen when they predict held-out poses better by more than 5 %
+        # (the figure is noisy: on simulated data the model is right and still loses by a
+        # few % now and then); otherwise the per-pose model
         better = jks["plain"].prediction_error_m < MODEL_MARGIN * jks["model"].prediction_error_m
         chosen = "plain" if better else "model"
     fit = fits[chosen]
