@@ -89,6 +89,7 @@ def robust_weights(z: np.ndarray, mask: np.ndarray, loss: str) -> np.ndarray:
 
 FLOOR_SE = 0.5    # a robot variance estimated below this many of its standard errors is set there
 VC_ITERATIONS = 3
+MAX_INFLATION = 2.0   # the most a variance is raised for its own uncertainty
 MAX_VC_POSES = 120    # poses whose quadratic forms estimate the noise (all absorb the fit)
 
 
@@ -206,12 +207,21 @@ def variance_components(Z1: np.ndarray, counts: np.ndarray, P: int, fit_noise: N
             for j in range(3):
                 F[k, j] = (trace(A[k], V[j]) - 2.0 * hp_trace(SfV[j], A[k])
                            + np.trace(Hp @ Nf[j] @ Hp @ Bk))
-        theta = _floored_solve(F, y)
-        if theta is None:
+        sol = _floored_solve(F, y)
+        if sol is None:
             return None
+        theta, se = sol
         noise = NoiseModel(float(np.sqrt(theta[0])), float(np.sqrt(theta[1])),
                            float(np.sqrt(theta[2])))
-    return noise
+    # the sensor and robot position variances as their posterior means, nu / (nu - 2) times
+    # the estimate (nu = 2 theta^2 / var(theta), Satterthwaite; at most MAX_INFLATION): with
+    # few poses the estimate itself is uncertain and a one-sigma from it alone is too small on
+    # average (Student's t). The orientation part, seldom well determined, is floored instead.
+    nu = 2.0 * theta[:2] ** 2 / np.maximum(se[:2] ** 2, 1e-300)
+    f = np.where(nu > 2.0, nu / np.maximum(nu - 2.0, 1e-300), np.inf)
+    f = np.where(np.isfinite(se[:2]), np.minimum(f, MAX_INFLATION), 1.0)
+    return NoiseModel(float(np.sqrt(theta[0] * f[0])), float(np.sqrt(theta[1] * f[1])),
+                      float(np.sqrt(theta[2])))
 
 
 def _sfsf(a, Z1, P, W, GG, GJ):
@@ -221,9 +231,10 @@ def _sfsf(a, Z1, P, W, GG, GJ):
     return np.einsum("n,nij->ij", a ** 2, JJ) + GJW + GJW.T + np.einsum("nki,nkj->ij", W, GG @ W)
 
 
-def _floored_solve(F: np.ndarray, y: np.ndarray) -> np.ndarray | None:
+def _floored_solve(F: np.ndarray, y: np.ndarray):
     """``F theta = y`` with each robot variance (entries 1, 2) at least ``FLOOR_SE`` of its
-    standard error; None when ``F`` is singular or the sensor variance is not positive."""
+    standard error; (theta, its standard errors, inf where set) or None when ``F`` is singular
+    or the sensor variance is not positive."""
     D = np.sqrt(np.abs(np.diag(F))) + 1e-300
     Fs = F / np.outer(D, D)
     if not np.all(np.isfinite(Fs)) or np.linalg.cond(Fs) > 1e10:
@@ -246,7 +257,10 @@ def _floored_solve(F: np.ndarray, y: np.ndarray) -> np.ndarray | None:
         fixed[k] = float(floor[k])
     if not np.all(np.isfinite(theta)) or theta[0] <= 0:
         return None
-    return theta
+    se = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    for k in fixed:
+        se[k] = np.inf                                  # set, not estimated
+    return theta, se
 
 
 def _inverse_op(GG: np.ndarray, noise: NoiseModel):
