@@ -44,7 +44,7 @@ class LocalFit:
     history: list[float]
 
 
-MODEL_MARGIN = 0.95      # plain weights are chosen when they predict held-out poses 5 % better
+MODEL_MARGIN = 0.85      # plain weights are chosen when they predict held-out poses 15 % better
 PLAIN_WIDEN = 1.5       # plain weights: robot error shows as per-pose offsets (heavier tails)
 
 
@@ -459,9 +459,10 @@ def refine_and_judge(problem, batch, sub, dataset, fits: dict, weights: str, emp
             or jks.get("model") is None:
         chosen = "model"
     else:
-        # plain weights are chosen when they predict held-out poses better by more than 5 %
-        # (the figure is noisy: on simulated data the model is right and still loses by a
-        # few % now and then); otherwise the per-pose model
+        # plain weights are chosen when they predict held-out poses better by more than 15 %
+        # (the figure is noisy: on simulated data, where the model is right, plain weights
+        # predict up to 10 % better with 10-20 poses, and chosen there they cost 1.5-3x in
+        # rotation on designed plans); otherwise the per-pose model
         better = jks["plain"].prediction_error_m < MODEL_MARGIN * jks["model"].prediction_error_m
         chosen = "plain" if better else "model"
     fit = fits[chosen]

@@ -81,10 +81,9 @@ def test_held_out_prediction_no_worse_than_plain_least_squares(name):
     pe = res.prediction_error
     chosen = pe["plain_m"] if res.weights == "plain" else pe["model_m"]
     assert chosen <= pe["plain_m"] * 1.02          # no worse, within 2 %
-    # plain weights predict the first arm better (issue: 0.139 against 0.110 mm with the old
-    # noise estimate; the separate variance components bring the model closer) and are chosen
+    # plain weights predict the first arm clearly better (issue: 0.139 against 0.110 mm)
     if name == "r40":
-        assert res.weights == "plain" and pe["plain_m"] < 0.98 * pe["model_m"]
+        assert res.weights == "plain" and pe["plain_m"] < 0.9 * pe["model_m"]
     # with plain weights (sandwich covariance) model and jackknife agree within a factor
     # 2.5; otherwise a disagreement beyond 2x is said in words
     ratios = [e / m for m, e in zip(res.std_position, res.std_position_empirical)]
