@@ -88,7 +88,7 @@ def robust_weights(z: np.ndarray, mask: np.ndarray, loss: str) -> np.ndarray:
 
 
 FLOOR_SE = 0.5    # a robot variance estimated below this many of its standard errors is set there
-VC_ITERATIONS = 3
+VC_ITERATIONS = 2
 MAX_INFLATION = 2.0   # the most a variance is raised for its own uncertainty
 MAX_VC_POSES = 120    # poses whose quadratic forms estimate the noise (all absorb the fit)
 
@@ -178,35 +178,38 @@ def variance_components(Z1: np.ndarray, counts: np.ndarray, P: int, fit_noise: N
         return x[0] * y[0], x[0][:, None, None] * y[1] + y[0][:, None, None] * x[1] + \
             x[1] @ GG @ y[1]
 
-    def trace(x, y):                                             # sum_i tr(O1 O2)
-        XG1, XG2 = x[1] @ GG, y[1] @ GG
-        return float((x[0] * y[0] * counts).sum() + np.einsum("n,nii->", y[0], XG1)
-                     + np.einsum("n,nii->", x[0], XG2) + np.einsum("nij,nji->", XG1, XG2))
-
-    def hp_trace(x, y):                                          # tr(Hp sum_i J^T O1 O2 J)
-        a12, X12 = mul(x, y)
-        return float((a12 * hJ).sum() + np.einsum("nij,nji->", X12, Qh))
-
-    def sandwich(op):
+    def sandwich(op):                                            # sum_i J^T O_i J
         return np.einsum("n,nij->ij", op[0], Z[:, 1:1 + P, 1:1 + P]) + \
-            np.einsum("nki,nkl,nlj->ij", GJ, op[1], GJ, optimize=True)
-
-    def quad_r(op):
-        return float((op[0] * Z[:, 0, 0]).sum() + np.einsum("ni,nij,nj->", Gr, op[1], Gr))
+            np.einsum("nki,nkj->ij", GJ, op[1] @ GJ)
 
     Sf = (a_f[rows], X_f[rows])
     SfV = [mul(Sf, v) for v in V]
+    aV = np.stack([v[0] for v in V])                             # (3, m)
+    XGV = np.stack([v[1] @ GG for v in V])                       # (3, m, 6, 6)
+    aSV = np.stack([sv[0] for sv in SfV])
+    XSV = np.stack([sv[1] for sv in SfV])
+    XSG = XSV @ GG
+    Nf = np.stack(Nf)
+    trGV = np.einsum("jnii->jn", XGV)
+    trSQ = np.einsum("jnab,nba->jn", XSV, Qh)
     noise = fit_noise
     for _ in range(iterations):
         S = _inverse_op(GG, noise)
         A = [mul(mul(S, v), S) for v in V]
-        y = np.array([quad_r(a) for a in A])
-        F = np.empty((3, 3))
-        for k in range(3):
-            Bk = sandwich(A[k])
-            for j in range(3):
-                F[k, j] = (trace(A[k], V[j]) - 2.0 * hp_trace(SfV[j], A[k])
-                           + np.trace(Hp @ Nf[j] @ Hp @ Bk))
+        aA = np.stack([x[0] for x in A])
+        XA = np.stack([x[1] for x in A])
+        XGA = XA @ GG
+        y = aA @ Z[:, 0, 0] + np.einsum("ni,knij,nj->k", Gr, XA, Gr)
+        # sum_i tr(A_k V_j)
+        T1 = np.einsum("kn,jn,n->kj", aA, aV, counts) + np.einsum("jn,knii->kj", aV, XGA) + \
+            np.einsum("kn,jn->kj", aA, trGV) + np.einsum("knab,jnba->kj", XGA, XGV)
+        # tr(Hp sum_i J^T Sf V_j A_k J)
+        T2 = np.einsum("jn,kn,n->kj", aSV, aA, hJ) + \
+            np.einsum("jn,knab,nba->kj", aSV, XA, Qh) + np.einsum("kn,jn->kj", aA, trSQ) + \
+            np.einsum("jnab,knba->kj", XSG, XA @ Qh)
+        B = np.stack([sandwich(x) for x in A])
+        T3 = np.einsum("ab,jbc,cd,kda->kj", Hp, Nf, Hp, B)
+        F = T1 - 2.0 * T2 + T3
         sol = _floored_solve(F, y)
         if sol is None:
             return None
@@ -237,9 +240,15 @@ def _floored_solve(F: np.ndarray, y: np.ndarray):
     or the sensor variance is not positive."""
     D = np.sqrt(np.abs(np.diag(F))) + 1e-300
     Fs = F / np.outer(D, D)
-    if not np.all(np.isfinite(Fs)) or np.linalg.cond(Fs) > 1e10:
+    if not np.all(np.isfinite(Fs)):
         return None
-    cov = 2.0 * np.linalg.inv(Fs) / np.outer(D, D)
+    try:
+        Fs_inv = np.linalg.inv(Fs)
+    except np.linalg.LinAlgError:
+        return None
+    if np.abs(Fs).sum(axis=0).max() * np.abs(Fs_inv).sum(axis=0).max() > 1e10:
+        return None                                     # condition number (1-norm)
+    cov = 2.0 * Fs_inv / np.outer(D, D)
     floor = FLOOR_SE * np.sqrt(np.maximum(np.diag(cov), 0.0))
     fixed: dict[int, float] = {}
     while True:
