@@ -103,12 +103,25 @@ def robust_weights(z: np.ndarray, mask: np.ndarray, loss: str) -> np.ndarray:
     return w
 
 
+FLOOR_SE = 0.5    # a robot variance estimated below this many of its standard errors is set there
+VC_ITERATIONS = 2
+MAX_INFLATION = 2.0   # the most a variance is raised for its own uncertainty
+MAX_VC_POSES = 120    # poses whose quadratic forms estimate the noise (all absorb the fit)
+
+
 def estimate_noise(Z1: np.ndarray, counts: np.ndarray, P: int, prior: NoiseModel,
                    n_params: int) -> NoiseModel:
     """Variance components from the inliers' unweighted grams ``Z1`` (``dinv = 1``) of
-    ``[r | J | G]``: the sensor part from what the robot's rank-6 subspace of each pose cannot
-    explain, the robot part from the rest. Where the data cannot separate them (one point per
-    pose), the prior's ratio is kept and only the scale is fitted. ``counts``: inliers per pose."""
+    ``[r | J | G]`` at a fit weighted with ``prior`` (``counts``: inliers per pose). With a
+    robot part in ``prior`` and enough points per pose, the sensor, robot position and robot
+    orientation variances are estimated separately (``variance_components``); otherwise (one
+    point per pose, or plain per-point weights) the prior's ratio is kept: plain weights get
+    the sensor part from what each pose's robot subspace cannot explain, one point per pose
+    only a common scale."""
+    if prior.robot_position_m > 0 or prior.robot_orientation_rad > 0:
+        est = variance_components(Z1, counts, P, prior)
+        if est is not None:
+            return est
     sc = prior.robot_sqrt_cov
     g = slice(1 + P, 7 + P)
     GG = Z1[:, g, g] * np.outer(sc, sc)                       # Gs^T Gs
@@ -123,15 +136,9 @@ def estimate_noise(Z1: np.ndarray, counts: np.ndarray, P: int, prior: NoiseModel
     tr_robot = float(np.trace(GG, axis1=1, axis2=2).sum())
     total_dof = max(perp_dof + par_dof - n_params, 1.0)
     if perp_dof > n_params + 10:
-        # the fitted parameters act mostly like flange errors (they lie in each pose's robot
-        # subspace): the robot part loses their degrees of freedom (dof_factor)
         frac = max(perp_dof - n_params * perp_dof / (perp_dof + par_dof), 1.0)
         s2_sensor = perp_ss / frac
         dof_factor = par_dof / max(par_dof - n_params, 0.25 * par_dof, 1.0)
-        split = _robot_split(Z1[:, g, g], Z1[:, g, 0], s2_sensor, dof_factor, prior)
-        if split is not None:
-            return NoiseModel(max(np.sqrt(s2_sensor), 1e-7), *split)
-        # par_ss ~ s2_sensor * par_dof + robot_scale^2 * tr_robot
         robot_scale2 = max((par_ss * dof_factor - s2_sensor * par_dof) / max(tr_robot, 1e-30),
                            1e-4)
         return NoiseModel(max(np.sqrt(s2_sensor), 1e-7),
@@ -143,32 +150,160 @@ def estimate_noise(Z1: np.ndarray, counts: np.ndarray, P: int, prior: NoiseModel
     return prior.scaled(f, f)
 
 
-def _robot_split(GG: np.ndarray, Gr: np.ndarray, s2: float, dof_factor: float,
-                 prior: NoiseModel):
-    """The robot's position and orientation variances estimated separately (MINQUE-like):
-    with ``Gp, Gw`` the position and rotation columns of each pose's ``G`` (unscaled),
-    ``E|Gp^T r|^2 = s2 tr(Gp^T Gp) + a |Gp^T Gp|^2 + b |Gp^T Gw|^2`` and likewise for ``Gw``;
-    the two sums over poses give ``a, b`` (m^2, rad^2), corrected by ``dof_factor`` for what
-    the fit absorbed. None when the poses cannot separate them (or the prior has no robot
-    part); then the prior's ratio is kept."""
-    if prior.robot_position_m <= 0 or prior.robot_orientation_rad <= 0:
+def variance_components(Z1: np.ndarray, counts: np.ndarray, P: int, fit_noise: NoiseModel,
+                        iterations: int = VC_ITERATIONS) -> NoiseModel | None:
+    """Sensor, robot position and robot orientation variances ``theta = (s2, a, b)`` (m^2, m^2,
+    rad^2) from the residuals of a fit weighted with ``fit_noise``, unbiased for the degrees of
+    freedom the fit took (MINQUE, iterated towards REML without refitting): a pose's
+    covariance is ``s2 I + a Gp Gp^T + b Gw Gw^T``, the fitted residuals are ``r = M e`` with
+    ``M = I - J H^+ J^T Sf^-1``, and each quadratic form ``y_k = r^T A_k r`` (``A_k = S^-1 V_k
+    S^-1`` at the current estimate S) has the expectation ``sum_l theta_l tr(A_k M V_l M^T)``,
+    solved for theta. A robot variance below ``FLOOR_SE`` of its standard error
+    (``sqrt(2 (F^-1)_kk)``) is set there (it is not seen, which is not "none"), the others
+    refitted. Every product is a per-pose operator ``alpha I + G X G^T`` (X 6 x 6), so all of it
+    runs on the per-pose grams. None when the data cannot separate them."""
+    n, Q, _ = Z1.shape
+    if n == 0 or P + 7 != Q:
         return None
-    Gpp, Gpw, Gww = GG[:, :3, :3], GG[:, :3, 3:], GG[:, 3:, 3:]
-    qp = float(np.einsum("nk,nk->", Gr[:, :3], Gr[:, :3])) * dof_factor
-    qw = float(np.einsum("nk,nk->", Gr[:, 3:], Gr[:, 3:])) * dof_factor
-    f = lambda A, B: float(np.einsum("nij,nij->", A, B))          # noqa: E731
-    M = np.array([[f(Gpp, Gpp), f(Gpw, Gpw)], [f(Gpw, Gpw), f(Gww, Gww)]])
-    rhs = np.array([qp - s2 * np.trace(Gpp, axis1=1, axis2=2).sum(),
-                    qw - s2 * np.trace(Gww, axis1=1, axis2=2).sum()])
-    D = np.sqrt(np.abs(np.diag(M))) + 1e-300
-    Ms = M / np.outer(D, D)
-    if np.linalg.cond(Ms) > 1e4:
+    g = slice(1 + P, 7 + P)
+    GG_all, GJ_all = Z1[:, g, g], Z1[:, g, 1:1 + P]
+    # the fit's covariance and what it absorbs, over every pose
+    a_f, X_f = _inverse_op(GG_all, fit_noise)
+    W = X_f @ GJ_all                                             # (n, 6, P)
+    H = np.einsum("n,nij->ij", a_f, Z1[:, 1:1 + P, 1:1 + P]) + \
+        np.einsum("nki,nkj->ij", GJ_all, W)
+    Hp = _observable_pinv(H)
+    SJ = a_f[:, None, None] * GJ_all + GG_all @ W                # G^T Sf J
+    Nf = [_sfsf(a_f, Z1, P, W, GG_all, GJ_all),                   # sum J^T Sf V_l Sf J
+          np.einsum("nki,nkj->ij", SJ[:, :3], SJ[:, :3]),
+          np.einsum("nki,nkj->ij", SJ[:, 3:], SJ[:, 3:])]
+    # the quadratic forms on at most MAX_VC_POSES poses (still unbiased; cheap for thousands)
+    rows = np.unique(np.linspace(0, n - 1, min(n, MAX_VC_POSES)).round().astype(int))
+    Z = Z1[rows]
+    m = len(rows)
+    GG, GJ, Gr = Z[:, g, g], Z[:, g, 1:1 + P], Z[:, g, 0]
+    counts = np.asarray(counts, dtype=float)[rows]
+    zero, one = np.zeros(m), np.ones(m)
+    Ep, Ew = np.diag([1.0, 1, 1, 0, 0, 0]), np.diag([0.0, 0, 0, 1, 1, 1])
+    V = [(one, np.zeros((m, 6, 6))), (zero, np.broadcast_to(Ep, (m, 6, 6))),
+         (zero, np.broadcast_to(Ew, (m, 6, 6)))]
+    Qh = GJ @ Hp @ GJ.transpose(0, 2, 1)                          # G^T J Hp J^T G
+    hJ = np.einsum("ij,nji->n", Hp, Z[:, 1:1 + P, 1:1 + P])      # tr(Hp J^T J)
+
+    def mul(x, y):
+        return x[0] * y[0], x[0][:, None, None] * y[1] + y[0][:, None, None] * x[1] + \
+            x[1] @ GG @ y[1]
+
+    def sandwich(op):                                            # sum_i J^T O_i J
+        return np.einsum("n,nij->ij", op[0], Z[:, 1:1 + P, 1:1 + P]) + \
+            np.einsum("nki,nkj->ij", GJ, op[1] @ GJ)
+
+    Sf = (a_f[rows], X_f[rows])
+    SfV = [mul(Sf, v) for v in V]
+    aV = np.stack([v[0] for v in V])                             # (3, m)
+    XGV = np.stack([v[1] @ GG for v in V])                       # (3, m, 6, 6)
+    aSV = np.stack([sv[0] for sv in SfV])
+    XSV = np.stack([sv[1] for sv in SfV])
+    XSG = XSV @ GG
+    Nf = np.stack(Nf)
+    trGV = np.einsum("jnii->jn", XGV)
+    trSQ = np.einsum("jnab,nba->jn", XSV, Qh)
+    noise = fit_noise
+    for _ in range(iterations):
+        S = _inverse_op(GG, noise)
+        A = [mul(mul(S, v), S) for v in V]
+        aA = np.stack([x[0] for x in A])
+        XA = np.stack([x[1] for x in A])
+        XGA = XA @ GG
+        y = aA @ Z[:, 0, 0] + np.einsum("ni,knij,nj->k", Gr, XA, Gr)
+        # sum_i tr(A_k V_j)
+        T1 = np.einsum("kn,jn,n->kj", aA, aV, counts) + np.einsum("jn,knii->kj", aV, XGA) + \
+            np.einsum("kn,jn->kj", aA, trGV) + np.einsum("knab,jnba->kj", XGA, XGV)
+        # tr(Hp sum_i J^T Sf V_j A_k J)
+        T2 = np.einsum("jn,kn,n->kj", aSV, aA, hJ) + \
+            np.einsum("jn,knab,nba->kj", aSV, XA, Qh) + np.einsum("kn,jn->kj", aA, trSQ) + \
+            np.einsum("jnab,knba->kj", XSG, XA @ Qh)
+        B = np.stack([sandwich(x) for x in A])
+        T3 = np.einsum("ab,jbc,cd,kda->kj", Hp, Nf, Hp, B)
+        F = T1 - 2.0 * T2 + T3
+        sol = _floored_solve(F, y)
+        if sol is None:
+            return None
+        theta, se = sol
+        noise = NoiseModel(float(np.sqrt(theta[0])), float(np.sqrt(theta[1])),
+                           float(np.sqrt(theta[2])))
+    # the sensor and robot position variances as their posterior means, nu / (nu - 2) times
+    # the estimate (nu = 2 theta^2 / var(theta), Satterthwaite; at most MAX_INFLATION): with
+    # few poses the estimate itself is uncertain and a one-sigma from it alone is too small on
+    # average (Student's t). The orientation part, seldom well determined, is floored instead.
+    nu = 2.0 * theta[:2] ** 2 / np.maximum(se[:2] ** 2, 1e-300)
+    f = np.where(nu > 2.0, nu / np.maximum(nu - 2.0, 1e-300), np.inf)
+    f = np.where(np.isfinite(se[:2]), np.minimum(f, MAX_INFLATION), 1.0)
+    return NoiseModel(float(np.sqrt(theta[0] * f[0])), float(np.sqrt(theta[1] * f[1])),
+                      float(np.sqrt(theta[2])))
+
+
+def _sfsf(a, Z1, P, W, GG, GJ):
+    """``sum_i J^T Sf^-2 J`` with ``Sf^-1 = a I + G X G^T`` and ``W = X G^T J``."""
+    JJ = Z1[:, 1:1 + P, 1:1 + P]
+    GJW = np.einsum("n,nki,nkj->ij", a, GJ, W)
+    return np.einsum("n,nij->ij", a ** 2, JJ) + GJW + GJW.T + np.einsum("nki,nkj->ij", W, GG @ W)
+
+
+def _floored_solve(F: np.ndarray, y: np.ndarray):
+    """``F theta = y`` with each robot variance (entries 1, 2) at least ``FLOOR_SE`` of its
+    standard error; (theta, its standard errors, inf where set) or None when ``F`` is singular
+    or the sensor variance is not positive."""
+    D = np.sqrt(np.abs(np.diag(F))) + 1e-300
+    Fs = F / np.outer(D, D)
+    if not np.all(np.isfinite(Fs)):
         return None
-    ab = np.linalg.solve(Ms, rhs / D) / D
-    if not np.all(np.isfinite(ab)) or ab.max() <= 0:
+    try:
+        Fs_inv = np.linalg.inv(Fs)
+    except np.linalg.LinAlgError:
         return None
-    floor_p, floor_w = (prior.robot_position_m * 1e-2) ** 2, (prior.robot_orientation_rad * 1e-2) ** 2
-    return float(np.sqrt(max(ab[0], floor_p))), float(np.sqrt(max(ab[1], floor_w)))
+    if np.abs(Fs).sum(axis=0).max() * np.abs(Fs_inv).sum(axis=0).max() > 1e10:
+        return None                                     # condition number (1-norm)
+    cov = 2.0 * Fs_inv / np.outer(D, D)
+    floor = FLOOR_SE * np.sqrt(np.maximum(np.diag(cov), 0.0))
+    fixed: dict[int, float] = {}
+    while True:
+        free = [k for k in range(3) if k not in fixed]
+        rhs = y[free] - sum((F[free, k] * v for k, v in fixed.items()), np.zeros(len(free)))
+        sol = np.linalg.solve(F[np.ix_(free, free)], rhs)
+        theta = np.zeros(3)
+        theta[free] = sol
+        for k, v in fixed.items():
+            theta[k] = v
+        low = [k for k in free if k > 0 and theta[k] < floor[k]]
+        if not low:
+            break
+        k = min(low, key=lambda j: theta[j] - floor[j])
+        fixed[k] = float(floor[k])
+    if not np.all(np.isfinite(theta)) or theta[0] <= 0:
+        return None
+    se = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    for k in fixed:
+        se[k] = np.inf                                  # set, not estimated
+    return theta, se
+
+
+def _inverse_op(GG: np.ndarray, noise: NoiseModel):
+    """Every pose's ``Sigma^-1 = (1/s2) I + G X G^T`` (Woodbury) as an operator ``(alpha, X)``
+    (``GG = G^T G`` per pose, X (n, 6, 6))."""
+    n = len(GG)
+    s2 = max(noise.sensor_m, 1e-12) ** 2
+    ss = np.outer(noise.robot_sqrt_cov, noise.robot_sqrt_cov)
+    K = GG * ss / s2 + np.eye(6)
+    return np.full(n, 1.0 / s2), -np.linalg.inv(K) * ss / s2 ** 2
+
+
+def _observable_pinv(H: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+    """The pseudo-inverse of a Jacobi-scaled information matrix (what the fit could move)."""
+    d = np.sqrt(np.maximum(np.diag(H), 1e-300))
+    w, U = np.linalg.eigh(H / np.outer(d, d))
+    keep = w > tol * max(w.max(), 1e-300)
+    return (U[:, keep] / w[keep]) @ U[:, keep].T / np.outer(d, d)
 
 
 def per_pose_gradient(Z: np.ndarray, P: int, noise: NoiseModel) -> np.ndarray:

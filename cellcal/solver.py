@@ -52,7 +52,7 @@ class LocalFit:
         return linearize(problem, batch, self.state)
 
 
-MODEL_MARGIN = 0.90      # plain weights are chosen when they predict held-out poses 10 % better
+MODEL_MARGIN = 0.85      # plain weights are chosen when they predict held-out poses 15 % better
 PLAIN_WIDEN = 1.5       # plain weights: robot error shows as per-pose offsets (heavier tails)
 
 
@@ -486,14 +486,16 @@ def refine_and_judge(problem, batch, sub, dataset, fits: dict, weights: str, emp
             or jks.get("model") is None:
         chosen = "model"
     else:
-        # plain weights are chosen when they predict held-out poses clearly better (by
-        # 10 %: the figure is noisy with few poses); otherwise the per-pose model
+        # plain weights are chosen when they predict held-out poses better by more than 15 %
+        # (the figure is noisy: on simulated data, where the model is right, plain weights
+        # predict up to 10 % better with 10-20 poses, and chosen there they cost 1.5-3x in
+        # rotation on designed plans); otherwise the per-pose model
         better = jks["plain"].prediction_error_m < MODEL_MARGIN * jks["model"].prediction_error_m
         chosen = "plain" if better else "model"
     fit = fits[chosen]
     if sub is not batch:
-        fit = _fit(problem, batch, fit.state, fit.noise, chosen != "given", max_iter=8,
-                   loss0="tukey")
+        # the noise judged on the subsample is kept: what was chosen is what is polished
+        fit = _fit(problem, batch, fit.state, fit.noise, False, max_iter=8, loss0="tukey")
         if empirical:
             jks[chosen] = _jackknife_of(problem, batch, fit)
     model_noise = fits["model"].noise if "model" in fits else fit.noise
