@@ -492,6 +492,8 @@ def refine_and_judge(problem, batch, sub, dataset, fits: dict, weights: str, emp
         # rotation on designed plans); otherwise the per-pose model
         better = jks["plain"].prediction_error_m < MODEL_MARGIN * jks["model"].prediction_error_m
         chosen = "plain" if better else "model"
+    paired = _paired_difference(jks.get("model"), jks.get("plain"))
+    judged = dict(jks)                  # the figures the choice was made on (the subsample)
     fit = fits[chosen]
     if sub is not batch:
         # the noise judged on the subsample is kept: what was chosen is what is polished
@@ -504,12 +506,13 @@ def refine_and_judge(problem, batch, sub, dataset, fits: dict, weights: str, emp
     res = _result(problem, batch, dataset, fit, used_global)
     res.weights = "plain" if chosen == "plain" else "model"
     res.model_noise = model_noise
-    if jks.get("plain") is not None or jks.get("model") is not None:
+    if judged.get("plain") is not None or judged.get("model") is not None:
         res.prediction_error = {
-            "model_m": jks["model"].prediction_error_m if jks.get("model") else None,
-            "plain_m": jks["plain"].prediction_error_m if jks.get("plain") else None,
-            "given_m": jks["given"].prediction_error_m if jks.get("given") else None,
-            "chosen": res.weights, "groups": next(j.groups for j in jks.values() if j)}
+            "model_m": judged["model"].prediction_error_m if judged.get("model") else None,
+            "plain_m": judged["plain"].prediction_error_m if judged.get("plain") else None,
+            "given_m": judged["given"].prediction_error_m if judged.get("given") else None,
+            "chosen": res.weights, "groups": next(j.groups for j in judged.values() if j),
+            "model_minus_plain_m": paired[0], "model_minus_plain_se_m": paired[1]}
     jk = jks.get(chosen)
     like = res.std_position + res.std_orientation
     if jk is not None:
@@ -537,6 +540,22 @@ def refine_and_judge(problem, batch, sub, dataset, fits: dict, weights: str, emp
                 f"{est.sensor_m * 1e3:.4f} mm, robot {est.robot_position_m * 1e3:.4f} mm / "
                 f"{np.degrees(est.robot_orientation_rad):.5f} deg; the estimate is used")
     return res
+
+
+def _paired_difference(model, plain) -> tuple:
+    """(model minus plain held-out rms, its standard error), m, from the two jackknives' per
+    group squared sums on the same points (a paired comparison over pose groups); Nones when
+    either is missing."""
+    if model is None or plain is None or model.group_ss is None or plain.group_ss is None \
+            or len(model.group_ss) != len(plain.group_ss) or len(model.group_ss) < 3:
+        return None, None
+    n = max(float(model.group_counts.sum()), 1.0)
+    e = np.asarray(model.group_ss) - np.asarray(plain.group_ss)       # per group, m^2
+    K = len(e)
+    se_ms = float(np.sqrt(K * np.var(e, ddof=1))) / n                 # of the mean-square gap
+    scale = model.prediction_error_m + plain.prediction_error_m
+    return (model.prediction_error_m - plain.prediction_error_m,
+            se_ms / scale if scale > 0 else None)
 
 
 def _separating_hint(problem: Problem) -> str:

@@ -49,8 +49,12 @@ def print_added(result, console=None) -> None:
         parts = [f"{name} {pe[key] * 1e3:.4f} mm" for name, key in
                  (("per-pose noise model", "model_m"), ("plain per-point weights", "plain_m"),
                   ("the given noise", "given_m")) if pe.get(key) is not None]
-        console.print(f"Held-out poses predicted (leave-one-pose-out rms): {', '.join(parts)}; "
-                      f"weights used: {result.weights}")
+        gap = ""
+        if pe.get("model_minus_plain_se_m") is not None:
+            gap = (f" (difference {pe['model_minus_plain_m'] * 1e3:+.4f} ± "
+                   f"{pe['model_minus_plain_se_m'] * 1e3:.4f} mm)")
+        console.print(f"Held-out poses predicted (leave-one-pose-out rms): {', '.join(parts)}"
+                      f"{gap}; weights used: {result.weights}")
     console.print(f"Points rejected: {result.rejected_share:.1%} "
                   f"({result.rejected_segmentation} by the per-pose shape search)")
     for w in result.warnings:
