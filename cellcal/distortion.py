@@ -7,8 +7,10 @@ point by ``delta_k * D_k(p)`` (``D``: ``x e_x`` for a scale along x, ``z e_x + x
 laser plane's shear, ...); its residual signature is ``s_k = (dr/dp_sensor) . D_k(p)``. At the
 solution the distortion amplitudes are estimated jointly with the fitted parameters by one GLS
 step under the per-pose noise model (``cellcal.gls``), so random per-pose flange errors, which
-also tilt a stripe's residuals, are told apart from one distortion shared by every pose. A
-distortion is reported when its amplitude is more than ``Z_LIMIT`` of its own one-sigma and
+also tilt a stripe's residuals, are told apart from one distortion shared by every pose. Its
+one-sigma is a leave-one-pose-out jackknife's (the model's when there is none): a real arm's
+systematic errors, which no noise model holds, spread it, and a noise model estimated with the
+distortion left out has already grown to absorb it. A distortion is reported when its amplitude is more than ``Z_LIMIT`` of its own one-sigma and
 either freeing it would move the sensor pose by more than ``SHIFT_LIMIT`` of the result's
 (larger) one-sigma in some component, or it takes away more than ``SHARE_LIMIT`` of the
 residuals' rms: a distortion that matters for the answer. The amplitude is the
@@ -100,7 +102,7 @@ def sensor_distortions(problem: Problem, batch: Batch, state: State, noise: Nois
             amp, std_model = float(step[-1]), float(np.sqrt(max(cov[-1, -1], 0.0)))
             std_jk = _jackknife_std(C, P, k, [t for t in taken] + [i], inliers, batch.mask,
                                     noise, H[np.ix_(sel, sel)])
-            std = max(std_model, std_jk)
+            std = std_jk if std_jk > 0 else std_model
             z = abs(amp) / std if std > 0 else 0.0
             shift = [None if j is None else float(step[j] - step0[j]) for j in pose_index]
             sig = max([abs(v) / s for v, s in zip(shift, std_pose)
