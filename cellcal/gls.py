@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cellcal.noise import NoiseModel
+from cellcal.stats import spread_rows
 
 TUKEY_C = 4.685
 HUBER_C = 1.345
@@ -178,7 +179,7 @@ def variance_components(Z1: np.ndarray, counts: np.ndarray, P: int, fit_noise: N
           np.einsum("nki,nkj->ij", SJ[:, :3], SJ[:, :3]),
           np.einsum("nki,nkj->ij", SJ[:, 3:], SJ[:, 3:])]
     # the quadratic forms on at most MAX_VC_POSES poses (still unbiased; cheap for thousands)
-    rows = np.unique(np.linspace(0, n - 1, min(n, MAX_VC_POSES)).round().astype(int))
+    rows = spread_rows(n, MAX_VC_POSES)
     Z = Z1[rows]
     m = len(rows)
     GG, GJ, Gr = Z[:, g, g], Z[:, g, 1:1 + P], Z[:, g, 0]

@@ -25,7 +25,7 @@ from cellcal.observability import STD_LIMIT_M, Observability, analyse
 from cellcal.result import SolveResult
 from cellcal.roebrock import solve_roebrock
 from cellcal.segment import centre_sensor, segment
-from cellcal.stats import median
+from cellcal.stats import median, spread_rows
 from cellcal.starts import global_candidates, sphere_centre_starts
 from cellcal.diagnostics import finish_diagnostics
 from cellcal.empirical import jackknife
@@ -156,18 +156,13 @@ def _fit(problem, batch, state, noise, estimate, max_iter=60, loss0="huber",
     return LocalFit(state, w, noise, obs, ne.cost, iterations, conv, history, lin)
 
 
-def _spread_rows(n: int, k: int) -> np.ndarray:
-    """At most ``k`` row indices spread evenly over ``n`` (sorted, distinct)."""
-    return np.arange(n) if n <= k else np.linspace(0, n - 1, k).round().astype(int)
-
-
 def characteristic_lengths(problem: Problem, batch: Batch, state: State) -> np.ndarray:
     """Metres per unit of each freed parameter: the points' typical distance from the sensor
     for its rotations, from the reference frame's origin for a plane's tilt; 1 for lengths."""
     L = np.ones(len(problem.all_names))
     cached = getattr(batch, "_length_sample", None)       # (a few poses' points, sensor part)
     if cached is None:
-        rows = _spread_rows(len(batch.A_R), 200)
+        rows = spread_rows(len(batch.A_R), 200)
         few = batch.subset(rows, 50)
         cached = few, max(float(median(np.linalg.norm(few.p_s[few.mask], axis=1))), 1e-3)
         batch._length_sample = cached

@@ -1,4 +1,4 @@
-"""Order statistics without numpy's extras: ``np.median`` imports ``numpy.ma`` on first use
+"""Order statistics and row picks without numpy's extras: ``np.median`` imports ``numpy.ma`` on first use
 (about 50 ms at start-up), which a one-shot ``cellcal solve`` pays for every run."""
 
 from __future__ import annotations
@@ -20,3 +20,9 @@ def median(a, axis: int | None = None):
         return np.partition(a, k, axis=axis).take(k, axis=axis)
     part = np.partition(a, [k - 1, k], axis=axis)
     return (part.take(k - 1, axis=axis) + part.take(k, axis=axis)) / 2
+
+
+def spread_rows(n: int, k: int) -> np.ndarray:
+    """At most ``k`` row indices spread evenly over ``n`` (sorted, distinct; no ``np.unique``,
+    which imports ``numpy.ma`` too)."""
+    return np.arange(n) if n <= k else np.linspace(0, n - 1, k).round().astype(int)
