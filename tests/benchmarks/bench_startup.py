@@ -12,7 +12,10 @@
 5. Reading 2,000 poses x 484 points (968,000 points) with ``read_dataset``.
 
 Wall-clock medians of several runs; one BLAS thread everywhere (as the solver's figures are
-stated). The machine may be shared: the ratios, taken in the same run, are the figures.
+stated). The machine may be shared: the ratios, taken in the same run, are the figures. Every
+command runs once before it is timed, with bytecode caching on (``PYTHONDONTWRITEBYTECODE``
+unset), as an installed package has its ``.pyc`` files: otherwise each run compiles cellcal's
+sources again (~140 ms) and the figure measures the compiler.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from pathlib import Path
 
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
+os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
 
 import numpy as np  # noqa: E402
 
@@ -45,6 +49,7 @@ SMALL = ROOT / "config" / "datasets" / "stripe-plane.jsonl"
 def wall(cmd: list[str], repeat: int) -> float:
     """Median wall time (s) of running ``cmd`` (output discarded; a failure stops the script)."""
     times = []
+    subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=ROOT)  # warm
     for _ in range(repeat):
         t0 = time.perf_counter()
         out = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, cwd=ROOT)
