@@ -38,10 +38,7 @@ def residual_patterns(problem: Problem, batch: Batch, state: State, noise, inlie
                       dataset) -> list[dict]:
     if problem.sensor_kind == "point" or inliers is None:
         return []
-    if batch.mask.shape[1] > TREND_POINTS:               # a trend shows in fewer points
-        cols = np.linspace(0, batch.mask.shape[1] - 1, TREND_POINTS).round().astype(int)
-        inliers = inliers[:, cols]
-        batch = batch.subset(np.arange(len(batch.A_R)), TREND_POINTS)
+    batch, inliers = batch.thin(TREND_POINTS, inliers)    # a trend shows in fewer points
     lin = linearize(problem, batch, state, jacobian=False)
     robot_var = np.maximum(lin.variance(noise) - noise.sensor_m ** 2, 0.0)
     w = (inliers & batch.mask).astype(float)                     # (n, m) 1 for inliers

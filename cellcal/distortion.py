@@ -61,11 +61,7 @@ def sensor_distortions(problem: Problem, batch: Batch, state: State, noise: Nois
     distortion (m, rad)."""
     if problem.sensor_kind not in CANDIDATES or noise is None or not inliers.any():
         return []
-    per_pose = max(MAX_POINTS // max(len(batch.A_R), 1), 10)
-    if batch.mask.shape[1] > per_pose:
-        cols = np.linspace(0, batch.mask.shape[1] - 1, per_pose).round().astype(int)
-        inliers = inliers[:, cols]
-        batch = batch.subset(np.arange(len(batch.A_R)), per_pose)
+    batch, inliers = batch.thin(max(MAX_POINTS // max(len(batch.A_R), 1), 10), inliers)
     r, J, G = evaluate(problem, batch, state)
     names, S = _signatures(batch, point_gradient_sensor(batch, state), problem.sensor_kind)
     P, k = J.shape[-1], S.shape[-1]
@@ -100,7 +96,7 @@ def sensor_distortions(problem: Problem, batch: Batch, state: State, noise: Nois
                 continue
             step = -cov @ g[sel]
             amp, std_model = float(step[-1]), float(np.sqrt(max(cov[-1, -1], 0.0)))
-            std_jk = _jackknife_std(C, P, k, [t for t in taken] + [i], inliers, batch.mask,
+            std_jk = _jackknife_std(C, P, k, taken + [i], inliers, batch.mask,
                                     noise, H[np.ix_(sel, sel)])
             std = std_jk if std_jk > 0 else std_model
             z = abs(amp) / std if std > 0 else 0.0

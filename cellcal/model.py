@@ -152,10 +152,23 @@ class Batch:
     def subset(self, rows: np.ndarray, max_points: int | None = None) -> "Batch":
         p_s, mask = self.p_s[rows], self.mask[rows]
         if max_points is not None and p_s.shape[1] > max_points:
-            cols = np.linspace(0, p_s.shape[1] - 1, max_points).round().astype(int)
+            cols = _spread_columns(p_s.shape[1], max_points)
             p_s, mask = p_s[:, cols], mask[:, cols]
         return Batch(self.A_R[rows], self.A_t[rows], p_s, mask, self.pose_index[rows],
                      self.mount)
+
+    def thin(self, max_points: int, *per_point: np.ndarray) -> tuple:
+        """(this batch with at most ``max_points`` a pose, as ``subset`` picks them, and each
+        per-point ``(n, m)`` array of ``per_point`` cut to the same columns)."""
+        if self.mask.shape[1] <= max_points:
+            return (self, *per_point)
+        cols = _spread_columns(self.mask.shape[1], max_points)
+        return (self.subset(np.arange(len(self.A_R)), max_points),
+                *(a[:, cols] for a in per_point))
+
+
+def _spread_columns(m: int, k: int) -> np.ndarray:
+    return np.linspace(0, m - 1, k).round().astype(int)
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:

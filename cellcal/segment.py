@@ -76,54 +76,45 @@ def _lsq(A: np.ndarray, b: np.ndarray) -> np.ndarray:
         return np.linalg.lstsq(A, b, rcond=None)[0]
 
 
-def _circle_lsq(q: np.ndarray, max_radius: float | None = None):
-    """Algebraic (Kasa) circle fit then a few Gauss-Newton steps on geometric distances; a
-    radius above ``max_radius`` is fixed there and the centre re-fitted."""
-    A = np.hstack([2 * q, np.ones((len(q), 1))])
-    sol = _lsq(A, (q ** 2).sum(1))
-    c = sol[:2]
-    r = float(np.sqrt(max(sol[2] + c @ c, 1e-18)))
-    for _ in range(5):
+def _round_lsq(q: np.ndarray, radius: float | None = None, c0: np.ndarray | None = None,
+               steps: int = 5):
+    """A circle (``q`` (n, 2)) or sphere (n, 3) by Gauss-Newton on geometric distances from
+    ``c0``, else from the algebraic (Kasa) fit; ``radius`` given: only the centre is fitted.
+    Returns (centre, radius)."""
+    dim = q.shape[1]
+    if c0 is None:
+        sol = _lsq(np.hstack([2 * q, np.ones((len(q), 1))]), (q ** 2).sum(1))
+        c = sol[:dim]
+        r = float(np.sqrt(max(sol[dim] + c @ c, 1e-18)))
+    else:
+        c, r = c0, radius
+    if radius is not None:
+        r = radius
+    for _ in range(steps):
         d = q - c
         dist = np.linalg.norm(d, axis=1)
         u = d / np.maximum(dist, 1e-15)[:, None]
-        J = np.hstack([-u, -np.ones((len(q), 1))])
-        step = _lsq(J, -(dist - r))
-        c, r = c + step[:2], r + step[2]
-    if max_radius is not None and abs(r) > max_radius:
-        r = max_radius
-        for _ in range(6):
-            d = q - c
-            dist = np.linalg.norm(d, axis=1)
-            u = d / np.maximum(dist, 1e-15)[:, None]
-            step = _lsq(-u, -(dist - r))
-            c = c + step
+        if radius is None:
+            step = _lsq(np.hstack([-u, -np.ones((len(q), 1))]), -(dist - r))
+            c, r = c + step[:dim], r + step[dim]
+        else:
+            c = c + _lsq(-u, -(dist - r))
     return c, abs(float(r))
+
+
+def _circle_lsq(q: np.ndarray, max_radius: float | None = None):
+    """The circle of ``_round_lsq``; a radius above ``max_radius`` is fixed there and the
+    centre re-fitted."""
+    c, r = _round_lsq(q)
+    if max_radius is not None and r > max_radius:
+        c, r = _round_lsq(q, max_radius, c0=c, steps=6)
+    return c, r
 
 
 def _plane_lsq(p: np.ndarray):
     c = p.mean(axis=0)
     _, _, Vt = np.linalg.svd(p - c, full_matrices=False)
     return c, Vt[-1]
-
-
-def _sphere_lsq(p: np.ndarray, radius: float | None):
-    A = np.hstack([2 * p, np.ones((len(p), 1))])
-    sol = _lsq(A, (p ** 2).sum(1))
-    c = sol[:3]
-    r = float(np.sqrt(max(sol[3] + c @ c, 1e-18)))
-    for _ in range(5):
-        d = p - c
-        dist = np.linalg.norm(d, axis=1)
-        u = d / np.maximum(dist, 1e-15)[:, None]
-        if radius is None:
-            J = np.hstack([-u, -np.ones((len(p), 1))])
-            step = _lsq(J, -(dist - r))
-            c, r = c + step[:3], r + step[3]
-        else:
-            step = _lsq(-u, -(dist - radius))
-            c, r = c + step, radius
-    return c, abs(float(r))
 
 
 class _Model:
@@ -189,7 +180,7 @@ class _Model:
         if self.shape == "circle":
             c, r = _circle_lsq(q, self.R if (self.R is not None and self.known) else None)
             return {"c": c[None], "r": np.array([r])}
-        c, r = _sphere_lsq(q, self.R if self.known else None)
+        c, r = _round_lsq(q, self.R if self.known else None)
         return {"c": c[None], "r": np.array([r])}
 
     def behind(self, h: dict, q: np.ndarray) -> bool:
@@ -286,7 +277,8 @@ def _fit_pose(model: _Model, p: np.ndarray, rng, floor_m: float):
 def _clean_flat(model: _Model, P: np.ndarray, floor_m: float):
     """The clean-pose test of ``_fit_pose`` for lines and planes, batched over poses with the
     same number of points ``P (k, n, 3)``: (clean (k,) bool, distances (k, n), sigma (k,),
-    normals (k, dim), offsets (k,)). A pose not clean goes through the search one by one."""
+    inlier thresholds (k,), normals (k, dim), offsets (k,)). A pose not clean goes through
+    the search one by one."""
     q = P[:, :, [0, 2]] if model.shape == "line" else P
     c = q.mean(axis=1)
     X = q - c[:, None, :]
@@ -298,7 +290,7 @@ def _clean_flat(model: _Model, P: np.ndarray, floor_m: float):
     first = max(FIRST_THRESHOLD_M, 5 * floor_m)
     clean = (thr <= first) & ((d <= thr[:, None]).mean(axis=1) > 0.995) & \
         np.all(np.isfinite(n), axis=1)
-    return clean, d, s0, n, np.einsum("ki,ki->k", n, c)
+    return clean, d, s0, thr, n, np.einsum("ki,ki->k", n, c)
 
 
 def _clean_poses(model: _Model | None, points: list[np.ndarray], floor_m: float) -> dict:
@@ -312,8 +304,8 @@ def _clean_poses(model: _Model | None, points: list[np.ndarray], floor_m: float)
         if len(p) >= 2 * model.k + 4:
             by_count.setdefault(len(p), []).append(i)
     for idx in by_count.values():
-        clean, d, s0, n, o = _clean_flat(model, np.stack([points[i] for i in idx]), floor_m)
-        thr = np.maximum(K_SIGMA * s0, floor_m)
+        clean, d, s0, thr, n, o = _clean_flat(model, np.stack([points[i] for i in idx]),
+                                               floor_m)
         for k in np.flatnonzero(clean):
             out[idx[k]] = (d[k] <= thr[k], float(s0[k]),
                            {"n": n[k].tolist(), "o": float(o[k])}, d[k])
