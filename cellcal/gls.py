@@ -273,7 +273,8 @@ def _floored_solve(F: np.ndarray, y: np.ndarray):
     cov = 2.0 * Fs_inv / np.outer(D, D)
     floor = FLOOR_SE * np.sqrt(np.maximum(np.diag(cov), 0.0))
     fixed: dict[int, float] = {}
-    while True:
+    theta = 0.5 * cov @ y                               # F^-1 y, nothing set yet
+    while fixed or (theta[1:] < floor[1:]).any():
         free = [k for k in range(3) if k not in fixed]
         rhs = y[free] - sum((F[free, k] * v for k, v in fixed.items()), np.zeros(len(free)))
         sol = np.linalg.solve(F[np.ix_(free, free)], rhs)

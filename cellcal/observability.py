@@ -154,7 +154,11 @@ def analyse(H: np.ndarray, problem: Problem, lengths: np.ndarray | None = None,
             null.append(v / np.linalg.norm(v))
     Ne = np.array(null).T if null else np.zeros((P, 0))
     B = _complement(Ne, P)
-    Ce = B @ np.linalg.pinv(B.T @ He @ B, hermitian=True) @ B.T
+    if null:
+        Ce = B @ np.linalg.pinv(B.T @ He @ B, hermitian=True) @ B.T
+    else:                               # all determined: the inverse from the eigenpairs above
+        SV = S[:, None] * V
+        Ce = (SV / lam) @ SV.T
     if std_limit_m is not None and B.shape[1]:
         ev, EV = np.linalg.eigh(Ce)
         weak = EV[:, ev > std_limit_m ** 2]

@@ -57,10 +57,16 @@ PLAIN_WIDEN = 1.5       # plain weights: robot error shows as per-pose offsets (
 
 
 def _weights(lin, batch: Batch, noise: NoiseModel, loss: str) -> np.ndarray:
+    """The IRLS weights at ``lin`` (kept on it: a fit's last weights are asked for again)."""
+    kept = getattr(lin, "_weights", None)
+    if kept is not None and kept[0] is noise and kept[1] == loss:
+        return kept[2]
     z = gls.standardized(lin.r, lin.variance(noise), batch.mask)
     if noise.robot_position_m == 0 and noise.robot_orientation_rad == 0:
         z = z / PLAIN_WIDEN
-    return gls.robust_weights(z, batch.mask, loss)
+    w = gls.robust_weights(z, batch.mask, loss)
+    lin._weights = (noise, loss, w)
+    return w
 
 
 def _reestimate(problem, batch, lin, noise: NoiseModel,

@@ -13,15 +13,15 @@ from __future__ import annotations
 
 import contextlib
 import io
-import logging
 import os
 import sys
 import threading
 
-log = logging.getLogger("cellcal.client")
-
 
 def _pump(fd: int) -> None:
+    import logging  # noqa: PLC0415  (only when a terminal is watched: a cheap start)
+
+    log = logging.getLogger("cellcal.client")
     with os.fdopen(fd, "rb", buffering=0) as f:
         buf = b""
         while True:
