@@ -73,11 +73,12 @@ def finish_diagnostics(res, problem: Problem, batch: Batch, n_total: int, shapes
                        limit: float) -> None:
     """Fill the result's warning fields in place."""
     inl = res.inliers
-    n_seg = n_total - batch.n_points
-    n_fit = int((batch.mask & ~inl).sum()) if inl is not None else 0
+    n_seg = (n_total - batch.n_points) // batch.per_point          # counted in points
+    n_fit = int((batch.per_point_view(batch.mask) & ~batch.per_point_view(inl)).sum()) \
+        if inl is not None else 0
     res.rejected_segmentation = int(n_seg)
     res.outliers = int(n_seg + n_fit)
-    res.rejected_share = (n_seg + n_fit) / max(n_total, 1)
+    res.rejected_share = (n_seg + n_fit) / max(n_total // batch.per_point, 1)
     res.skipped_poses = [{"id": s.id, "reason": s.reason} for s in (shapes or []) if not s.found]
     if res.skipped_poses:
         ids = ", ".join(str(d["id"]) for d in res.skipped_poses)

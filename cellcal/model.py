@@ -118,7 +118,9 @@ class Batch:
 
     ``A_R (n,3,3)``, ``A_t (n,3)``: the known transform of each pose (see module doc);
     ``p_s (n,m,3)`` points in the sensor frame; ``mask (n,m)`` True for real points;
-    ``pose_index`` maps rows back to the dataset's samples.
+    ``pose_index`` maps rows back to the dataset's samples. ``axes (m,3)``: set for a fixed
+    point (a sphere of radius 0, ``components``): each column is one component of a point's
+    offset from it, along the reference frame's axis ``axes[j]``; None otherwise.
     """
 
     A_R: np.ndarray
@@ -127,6 +129,7 @@ class Batch:
     mask: np.ndarray
     pose_index: np.ndarray
     mount: str
+    axes: np.ndarray | None = None
 
     @staticmethod
     def from_samples(mount: str, samples: list[Sample]) -> "Batch":
@@ -149,22 +152,57 @@ class Batch:
     def n_points(self) -> int:
         return int(self.mask.sum())
 
+    @property
+    def per_point(self) -> int:
+        """Residuals per measured point: 3 for a fixed point's components, else 1."""
+        return 1 if self.axes is None else 3
+
+    def components(self) -> "Batch":
+        """The batch for a fixed point: every point three times, one residual per axis of the
+        reference frame (``p_ref - c`` has three components; its norm alone is not smooth at
+        the solution, and its Gauss-Newton information misses two of them)."""
+        if self.axes is not None:
+            return self
+        m = self.mask.shape[1]
+        return Batch(self.A_R, self.A_t, np.repeat(self.p_s, 3, axis=1),
+                     np.repeat(self.mask, 3, axis=1), self.pose_index, self.mount,
+                     np.tile(np.eye(3), (m, 1)))
+
+    def for_reference(self, ref: Reference) -> "Batch":
+        """``components()`` for a fixed point (a sphere of known radius 0), else this batch."""
+        fixed = isinstance(ref, Sphere) and ref.radius == 0 and ref.radius_known
+        return self.components() if fixed else self
+
+    def per_point_view(self, a: np.ndarray, how=np.all) -> np.ndarray:
+        """A per-residual ``(n, M)`` array as ``(n, m)`` per measured point (``how`` over a
+        fixed point's three components)."""
+        return a if self.axes is None else how(a.reshape(len(a), -1, 3), axis=2)
+
     def subset(self, rows: np.ndarray, max_points: int | None = None) -> "Batch":
-        p_s, mask = self.p_s[rows], self.mask[rows]
+        p_s, mask, axes = self.p_s[rows], self.mask[rows], self.axes
         if max_points is not None and p_s.shape[1] > max_points:
-            cols = _spread_columns(p_s.shape[1], max_points)
+            cols = self._kept_columns(max_points)
             p_s, mask = p_s[:, cols], mask[:, cols]
+            axes = None if axes is None else axes[cols]
         return Batch(self.A_R[rows], self.A_t[rows], p_s, mask, self.pose_index[rows],
-                     self.mount)
+                     self.mount, axes)
 
     def thin(self, max_points: int, *per_point: np.ndarray) -> tuple:
         """(this batch with at most ``max_points`` a pose, as ``subset`` picks them, and each
         per-point ``(n, m)`` array of ``per_point`` cut to the same columns)."""
         if self.mask.shape[1] <= max_points:
             return (self, *per_point)
-        cols = _spread_columns(self.mask.shape[1], max_points)
+        cols = self._kept_columns(max_points)
         return (self.subset(np.arange(len(self.A_R)), max_points),
                 *(a[:, cols] for a in per_point))
+
+    def _kept_columns(self, max_points: int) -> np.ndarray:
+        """The columns ``subset`` keeps: spread over the pose, whole points (all three of a
+        fixed point's components)."""
+        if self.axes is None:
+            return _spread_columns(self.mask.shape[1], max_points)
+        pts = np.unique(_spread_columns(self.mask.shape[1] // 3, max(max_points // 3, 1)))
+        return (3 * pts[:, None] + np.arange(3)).ravel()
 
 
 def _spread_columns(m: int, k: int) -> np.ndarray:
@@ -213,6 +251,8 @@ def residuals(batch: Batch, state: State) -> np.ndarray:
         c = An @ X.t + batch.A_t @ ref.normal - ref.offset
         return (np.matmul(batch.p_s, v[:, :, None])[..., 0] + c[:, None]) * batch.mask
     d = points_in_reference_frame(batch, X) - ref.center
+    if batch.axes is not None:
+        return (d * batch.axes).sum(axis=-1) * batch.mask
     return (np.sqrt(np.einsum("nmi,nmi->nm", d, d)) - ref.radius) * batch.mask
 
 
@@ -224,9 +264,19 @@ def point_gradient_sensor(batch: Batch, state: State) -> np.ndarray:
         g_parent = (ref.normal @ batch.A_R)[:, None, :]
         return np.broadcast_to(g_parent @ X.R, batch.p_s.shape)
     _, p = _parent_and_reference(batch, X)
-    diff = p - ref.center
-    grad = diff / np.maximum(np.sqrt(np.einsum("nmi,nmi->nm", diff, diff)), 1e-12)[..., None]
+    grad = _sphere_residual_and_gradient(batch, p, ref)[1]
     return np.matmul(grad, batch.A_R) @ X.R
+
+
+def _sphere_residual_and_gradient(batch: Batch, p: np.ndarray, ref: Sphere):
+    """(r (n,m), d r / d p_ref (n,m,3)): the distance from the surface, or for a fixed point's
+    components (``batch.axes``) the offset along each axis."""
+    diff = p - ref.center
+    if batch.axes is not None:
+        grad = np.broadcast_to(batch.axes, diff.shape)
+        return (diff * grad).sum(axis=-1) * batch.mask, grad
+    dist = np.sqrt(np.einsum("nmi,nmi->nm", diff, diff))
+    return (dist - ref.radius) * batch.mask, diff / np.maximum(dist, 1e-12)[..., None]
 
 
 def evaluate(problem: Problem, batch: Batch, state: State, with_noise_jacobian: bool = True,
@@ -242,10 +292,7 @@ def evaluate(problem: Problem, batch: Batch, state: State, with_noise_jacobian: 
         grad = ref.normal[None, None, :]                              # d r / d p_ref
         g_parent = (ref.normal @ batch.A_R)[:, None, :]               # d r / d q, (n,1,3)
     else:
-        diff = p - ref.center
-        dist = np.sqrt(np.einsum("nmi,nmi->nm", diff, diff))
-        r = (dist - ref.radius) * batch.mask
-        grad = diff / np.maximum(dist, 1e-12)[..., None]
+        r, grad = _sphere_residual_and_gradient(batch, p, ref)
         g_parent = np.matmul(grad, batch.A_R)
     J = None
     if with_jacobian:

@@ -275,9 +275,9 @@ def per_pose_information(problem: Problem, state: State, mount: str, T_bf: np.nd
     K = len(T_bf)
     T_a = frames.T_carrier_parent_batch(mount, T_bf)
     batch = Batch(A_R=T_a[:, :3, :3].copy(), A_t=T_a[:, :3, 3].copy(), p_s=p_s, mask=mask,
-                  pose_index=np.arange(K), mount=mount)
+                  pose_index=np.arange(K), mount=mount).for_reference(state.reference)
     lin = DenseLinearization(problem, batch, state)
-    Z = lin.grams(gls.dinv(mask, np.ones(mask.shape), noise))
+    Z = lin.grams(gls.dinv(batch.mask, np.ones(batch.mask.shape), noise))
     return gls.per_pose_information(Z, problem.n_params, noise)
 
 

@@ -313,6 +313,7 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
         raise SolveError(f"{dataset.path}: no sample has any point: nothing to solve")
     if method == "roebrock2006":
         return solve_roebrock(dataset, problem, batch_all)
+    batch_all = batch_all.for_reference(header.reference)
     stated = NoiseModel.from_header(header.noise)
     fixed = noise is not None
     prior = noise or stated or NoiseModel()
@@ -322,7 +323,7 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
     if segment_poses and problem.sensor_kind != "point":
         samples, shapes = _segmented(dataset, problem, prior.sensor_m if (stated or fixed)
                                      else None)
-    batch = Batch.from_samples(header.mount, samples)
+    batch = Batch.from_samples(header.mount, samples).for_reference(header.reference)
     n_total = batch_all.n_points
     skipped = [s for s in (shapes or []) if not s.found]
     if batch.n_points == 0 or len(batch.A_R) == 0:
@@ -585,12 +586,17 @@ def _robust_score(fit: LocalFit, batch: Batch) -> float:
 
 
 def _result(problem, batch, dataset, fit: LocalFit, used_global: bool) -> SolveResult:
+    """Residuals, rms and outliers per measured point (a fixed point's: the distance from it;
+    an outlier when a component is rejected)."""
+    inl_all = (fit.weights > 0) & batch.mask
     r = residuals(batch, fit.state)
-    inl = (fit.weights > 0) & batch.mask
+    if batch.axes is not None:
+        r = np.sqrt(batch.per_point_view(r * r, np.sum))
+    mask, inl = batch.per_point_view(batch.mask), batch.per_point_view(inl_all)
     vals = r[inl]
     per_pose = [np.array([]) for _ in dataset.samples]
     for k, i in enumerate(batch.pose_index):
-        per_pose[i] = r[k, batch.mask[k]]
+        per_pose[i] = r[k, mask[k]]
     obs = fit.obs
     converged = fit.converged and bool(np.isfinite(vals).all())
     msg = "converged" if converged else "did not converge within the iteration limit"
@@ -600,6 +606,6 @@ def _result(problem, batch, dataset, fit: LocalFit, used_global: bool) -> SolveR
         rms=float(np.sqrt(np.mean(vals ** 2))) if vals.size else float("nan"),
         max_abs=float(np.abs(vals).max()) if vals.size else float("nan"),
         std_position=obs.std_position, std_orientation=obs.std_orientation,
-        unobservable=obs.unobservable, outliers=int((batch.mask & ~inl).sum()),
+        unobservable=obs.unobservable, outliers=int((mask & ~inl).sum()),
         method="gls", noise=fit.noise, history=fit.history, residuals_per_pose=per_pose,
-        message=msg, covariance=obs.covariance, global_start=used_global, inliers=inl)
+        message=msg, covariance=obs.covariance, global_start=used_global, inliers=inl_all)

@@ -28,6 +28,24 @@ def test_pivot_recovers_the_beam_origin_and_the_point():
     assert res.std_orientation[2] is None and res.std_position[0] is not None
 
 
+def test_pivot_is_solved_on_the_three_components_of_each_offset():
+    """The distance from a fixed point is not smooth where it is zero, and its Gauss-Newton
+    information misses two of the three offsets: solved on it, the fit stopped 0.01-0.02 mm
+    short with beam-axis noise of 0.02 mm, its one-sigma 10 times too large."""
+    errors, z = [], []
+    for seed in range(8):
+        ds = make_pivot(seed=seed)
+        res = solve(ds)
+        _, _, e = pose_error(ds, res.sensor_pose)
+        errors.append(e[:3])
+        z += [abs(e[k]) / s for k, s in enumerate(res.std_position_larger) if s]
+        assert res.rms == pytest.approx(np.sqrt(np.mean(np.concatenate(
+            res.residuals_per_pose) ** 2)))                   # distances from the point
+        assert all(len(r) == 1 and r[0] >= 0 for r in res.residuals_per_pose)
+    assert np.sqrt(np.mean(np.square(errors))) < 6e-6
+    assert max(z) < 3.0
+
+
 def test_point_reference_kind_reads_as_radius_zero(tmp_path):
     from cellcal.references import reference_from_dict
     ref = reference_from_dict({"kind": "point", "center": [0.1, 0.2, 0.3]})
