@@ -384,7 +384,10 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
     _hold_pure_rotations(res, state0)
     res.starts = [{"start": c.label, "score": c.score, "converged": bool(c.fit.converged)}
                   for c in cands]
-    _ambiguity(res, best, cands, problem)
+    anchor = fits.get("given") or fits["plain"]
+    _ambiguity(res, best, cands, problem, anchor=anchor.state,
+               refine=lambda st: _fit(problem, sub, st, anchor.noise, False,
+                                      loss0="tukey").state)
     finish_diagnostics(res, problem, batch, n_total, shapes, dataset, CLUTTER_LIMIT)
     return res
 
@@ -406,33 +409,46 @@ def _hold_pure_rotations(res: SolveResult, state0: State) -> None:
         res.sensor_pose = Pose(res.sensor_pose.R @ so3_exp(axis), res.sensor_pose.t)
 
 
-def _ambiguity(res: SolveResult, best: Candidate, cands: list, problem: Problem) -> None:
+def _ambiguity(res: SolveResult, best: Candidate, cands: list, problem: Problem,
+               refine=None, anchor: State | None = None) -> None:
     """A start that reached a distinct solution (farther than three of the larger one-sigma,
-    and 0.5 mm / 0.5 degrees) scoring within ``AMBIGUITY_RATIO`` of the best: ambiguous."""
+    and 0.5 mm / 0.5 degrees) scoring within ``AMBIGUITY_RATIO`` of the best: ambiguous.
+    ``refine`` (state -> state): a rival's search fit carried to convergence under the weights
+    of ``anchor``, the best start's own converged fit, and judged against it: two search fits
+    that stopped early along one flat valley are not two solutions."""
     sp = [v for v in res.std_position_larger if v is not None]
     so = [v for v in res.std_orientation_larger if v is not None]
     lim_p = max(3 * float(np.linalg.norm(sp)) if sp else 0.0, 5e-4)
     lim_r = max(3 * float(np.linalg.norm(so)) if so else 0.0, np.radians(0.5))
+
+    def distinct(X: Pose, Y: Pose) -> bool:
+        dp, dr = X.distance_to(Y)
+        return dp > lim_p or dr > lim_r
+
     rivals = []
     for c in cands:
         if c is best or not np.isfinite(c.score) or \
-                c.score > AMBIGUITY_RATIO * max(best.score, 1e-12):
+                c.score > AMBIGUITY_RATIO * max(best.score, 1e-12) or \
+                not distinct(c.fit.state.X, res.sensor_pose):
             continue
-        dp, dr = c.fit.state.X.distance_to(res.sensor_pose)
-        if dp > lim_p or dr > lim_r:
-            rivals.append(c)
+        st = c.fit.state
+        if refine is not None and anchor is not None:
+            st = refine(st)
+            if not distinct(st.X, anchor.X):
+                continue
+        rivals.append((c, st))
     if not rivals:
         return
-    rival = min(rivals, key=lambda c: c.score)
-    res.alternatives = [{"sensor_pose": [float(v) for v in rival.fit.state.X.as_ur()],
-                         "reference": rival.fit.state.reference.to_dict(),
+    rival, st = min(rivals, key=lambda cs: cs[0].score)
+    res.alternatives = [{"sensor_pose": [float(v) for v in st.X.as_ur()],
+                         "reference": st.reference.to_dict(),
                          "score": rival.score, "start": rival.label}]
-    dp, dr = rival.fit.state.X.distance_to(res.sensor_pose)
+    dp, dr = st.X.distance_to(res.sensor_pose)
     res.ambiguous = (f"ambiguous: two distinct solutions fit about equally well, "
                      f"{dp * 1e3:.2f} mm / {np.degrees(dr):.2f} deg apart: "
                      f"[{', '.join(f'{v:.5f}' for v in res.sensor_pose.as_ur())}] "
                      f"(from the {best.label}, score {best.score * 1e3:.4f} mm) and "
-                     f"[{', '.join(f'{v:.5f}' for v in rival.fit.state.X.as_ur())}] "
+                     f"[{', '.join(f'{v:.5f}' for v in st.X.as_ur())}] "
                      f"(from the {rival.label}, score {rival.score * 1e3:.4f} mm); more poses "
                      f"with different tilts {_separating_hint(problem)} would separate them")
 

@@ -10,6 +10,7 @@ import pytest
 from cellcal.dataset import write_dataset
 from cellcal.noise import NoiseModel
 from cellcal.procedures.cli import main
+from cellcal.model import Problem
 from cellcal.references import Plane, Sphere
 from cellcal.result import SolveResult
 from cellcal.solver import Candidate, _ambiguity, solve
@@ -87,6 +88,25 @@ def test_two_distinct_equally_good_solutions_are_ambiguous_and_named():
     same = _fake(X + 1e-6, 1.0e-4, "y")
     _ambiguity(res2, best, [best, worse, same], None)
     assert res2.exit_code == 0 and not res2.ambiguous
+    # carried to convergence, a rival that stays apart is named; one that reaches the best
+    # start's own fit is not
+    for refined, verdict in ((lambda st: st, 4), (lambda st: best.fit.state, 0)):
+        res3 = solve(make_dataset(seed=1))
+        _ambiguity(res3, best, [best, rival], Problem("flange", "stripe", "sphere"),
+                   refine=refined, anchor=best.fit.state)
+        assert res3.exit_code == verdict
+
+
+def test_search_fits_stopped_along_one_valley_are_no_ambiguity():
+    """80 % clutter, three poses empty: the three starts' search fits stopped 0.66 mm apart
+    with scores within 1e-4 of each other; carried to convergence they meet (exit 4 before)."""
+    ds = add_clutter(make_dataset(seed=17, reference="sphere", n_points=60, n_poses=15,
+                                  initial_error=(0.02, 15.0), reference_error=(0.02, 0.0)),
+                     0.8, empty_poses=(2, 7, 11), seed=117)
+    res = solve(ds)
+    assert len(res.starts) == 3
+    assert res.exit_code == 0 and not res.ambiguous and not res.alternatives
+    assert pose_error(ds, res.sensor_pose)[0] < 1e-3
 
 
 @pytest.mark.parametrize("factor", [1 / 10, 1 / 3, 3.0])
