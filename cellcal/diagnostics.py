@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from cellcal.distortion import sensor_distortions
-from cellcal.linearization import linearize
+from cellcal.linearization import AffineLinearization, affine, linearize, moments
 from cellcal.model import Batch, Problem, State
 
 TREND_SHARE = 0.5       # a trend explaining more than half the variance ...
@@ -34,33 +34,56 @@ def _ids(dataset, rows) -> list:
     return out
 
 
+def _trend_sums(problem: Problem, batch: Batch, state: State, noise, inliers, axes):
+    """Per pose over its inliers: (count, Sxx (a, a), Sxr (a,), the residuals' centred sum of
+    squares, the robot variance summed), with X the sensor coordinates ``axes`` and r the
+    residuals; a plane's many points through their moments (``cellcal.linearization``)."""
+    w = (inliers & batch.mask).astype(float)                     # (n, m) 1 for inliers
+    if affine(problem, batch):
+        lin = AffineLinearization(problem, batch, state, jacobian=False)
+        M = moments(batch, w)                                    # (n, 4, 4) of [1, p]
+        Wr = lin.W[:, :, 0]                                      # r = [1, p] @ Wr
+        Ws = lin.W[:, :, 1:] * noise.robot_sqrt_cov
+        cnt = M[:, 0, 0]
+        c = np.maximum(cnt, 1.0)
+        MWr = np.einsum("nij,nj->ni", M, Wr)
+        ix = [1 + a for a in axes]
+        Sxx = M[:, ix][:, :, ix] - M[:, 0, ix][:, :, None] * M[:, 0, ix][:, None, :] / \
+            c[:, None, None]
+        Sxr = MWr[:, ix] - M[:, 0, ix] * MWr[:, :1] / c[:, None]
+        tot = np.einsum("ni,ni->n", Wr, MWr) - MWr[:, 0] ** 2 / c
+        robot = np.einsum("nij,nik,njk->n", M, Ws, Ws)
+        return cnt, Sxx, Sxr, tot, robot
+    lin = linearize(problem, batch, state, jacobian=False)
+    robot_var = np.maximum(lin.variance(noise) - noise.sensor_m ** 2, 0.0)
+    cnt = w.sum(axis=1)
+    c = np.maximum(cnt, 1.0)
+    r, X = lin.r, batch.p_s[:, :, axes]                          # (n, m, a) along the stripe
+    # centred on the inliers' means
+    Xc = X - np.matmul(w[:, None, :], X) / c[:, None, None]
+    rc = r - (w * r).sum(axis=1)[:, None] / c[:, None]
+    XcwT = (Xc * w[..., None]).transpose(0, 2, 1)                 # (n, a, m)
+    return (cnt, np.matmul(XcwT, Xc), np.matmul(XcwT, rc[..., None])[..., 0],
+            np.einsum("km,km->k", w, rc * rc), np.einsum("km,km->k", w, robot_var))
+
+
 def residual_patterns(problem: Problem, batch: Batch, state: State, noise, inliers,
                       dataset) -> list[dict]:
     if problem.sensor_kind == "point" or inliers is None:
         return []
-    batch, inliers = batch.thin(TREND_POINTS, inliers)    # a trend shows in fewer points
-    lin = linearize(problem, batch, state, jacobian=False)
-    robot_var = np.maximum(lin.variance(noise) - noise.sensor_m ** 2, 0.0)
-    w = (inliers & batch.mask).astype(float)                     # (n, m) 1 for inliers
-    cnt = w.sum(axis=1)
+    if not affine(problem, batch):
+        batch, inliers = batch.thin(TREND_POINTS, inliers)    # a trend shows in fewer points
+    axes = [0, 1] if problem.sensor_kind == "cloud" else [0]
+    cnt, Sxx, Sxr, tot, robot = _trend_sums(problem, batch, state, noise, inliers, axes)
     rows = np.flatnonzero(cnt >= 10)
     if not len(rows):
         return []
-    w, cnt, r = w[rows], cnt[rows], lin.r[rows]
-    axes = [0, 1] if problem.sensor_kind == "cloud" else [0]
-    X = batch.p_s[rows][:, :, axes]                              # (k, m, a) along the stripe
-    # per pose: r regressed on a straight trend in X, everything centred on the inliers' means
-    Xc = X - np.matmul(w[:, None, :], X) / cnt[:, None, None]
-    rc = r - (w * r).sum(axis=1)[:, None] / cnt[:, None]
-    XcwT = (Xc * w[..., None]).transpose(0, 2, 1)                 # (k, a, m)
-    Sxx = np.matmul(XcwT, Xc)
-    Sxr = np.matmul(XcwT, rc[..., None])[..., 0]
+    # per pose: r regressed on a straight trend in X
+    cnt, Sxx, Sxr, tot, robot = cnt[rows], Sxx[rows], Sxr[rows], tot[rows], robot[rows]
     explained = np.einsum("ka,kab,kb->k", Sxr, np.linalg.pinv(Sxx, hermitian=True), Sxr)
-    tot = np.einsum("km,km->k", w, rc * rc)
     share = np.where(tot > 0, explained / np.where(tot > 0, tot, 1.0), 0.0)
     size = np.sqrt(np.maximum(explained, 0.0) / cnt)
-    allowed = np.sqrt(np.einsum("km,km->k", w, robot_var[rows]) / cnt
-                      + noise.sensor_m ** 2 / cnt)
+    allowed = np.sqrt(robot / cnt + noise.sensor_m ** 2 / cnt)
     out = []
     for k in np.flatnonzero((share > TREND_SHARE) & (size > TREND_EXCESS * allowed)):
         i = int(batch.pose_index[rows[k]])

@@ -24,6 +24,7 @@ import numpy as np
 
 from cellcal import gls
 from cellcal.empirical import jackknife_of_grams
+from cellcal.linearization import affine, affine_rows, moments, virtual_batch
 from cellcal.model import Batch, Problem, State, evaluate, point_gradient_sensor
 from cellcal.noise import NoiseModel
 
@@ -61,16 +62,23 @@ def sensor_distortions(problem: Problem, batch: Batch, state: State, noise: Nois
     distortion (m, rad)."""
     if problem.sensor_kind not in CANDIDATES or noise is None or not inliers.any():
         return []
-    batch, inliers = batch.thin(max(MAX_POINTS // max(len(batch.A_R), 1), 10), inliers)
-    r, J, G = evaluate(problem, batch, state)
-    names, S = _signatures(batch, point_gradient_sensor(batch, state), problem.sensor_kind)
-    P, k = J.shape[-1], S.shape[-1]
-    C = np.concatenate([r[..., None], J, S, G], axis=-1)
+    many = affine(problem, batch)          # a plane: every column affine in the point
+    if not many:
+        batch, inliers = batch.thin(max(MAX_POINTS // max(len(batch.A_R), 1), 10), inliers)
+    names, C, P, k = _columns(problem, virtual_batch(batch) if many else batch, state)
+    m = batch.mask & inliers
     d = gls.dinv(batch.mask, inliers.astype(float), noise)
-    Z = np.matmul((C * d[..., None]).transpose(0, 2, 1), C)
+    if many:
+        W = affine_rows(C)
+        Z = np.matmul(W.transpose(0, 2, 1), np.matmul(moments(batch, d), W))
+        WS = W[:, :, 1 + P:1 + P + k]
+        S_ss = np.einsum("nia,nij,nja->a", WS, moments(batch, m.astype(float)), WS)
+    else:
+        Z = np.matmul((C * d[..., None]).transpose(0, 2, 1), C)
+        S_ss = (C[..., 1 + P:1 + P + k][m] ** 2).sum(axis=0)
+    S_rms = np.sqrt(S_ss / max(int(m.sum()), 1))               # each signature's rms (m)
     ne = gls.normal_equations(Z, P + k, noise)
     H, g = ne.H, ne.g
-    m = batch.mask & inliers
     counts = m.sum(axis=1).astype(float)
     # plain least squares (unit weights) on the same columns: how much of the misfit it explains
     S1 = Z.sum(axis=0) * max(noise.sensor_m, 1e-9) ** 2          # Z without 1 / sensor^2
@@ -109,13 +117,21 @@ def sensor_distortions(problem: Problem, batch: Batch, state: State, noise: Nois
             if z > Z_LIMIT and (best is None or z > best["z"]):
                 best = {"name": names[i], "amplitude": amp, "std": std, "z": z,
                         "std_model": std_model, "std_jackknife": std_jk,
-                        "effect_m": abs(amp) * float(np.sqrt(np.mean(S[..., i][m] ** 2))),
+                        "effect_m": abs(amp) * float(S_rms[i]),
                         "shift": shift, "shift_sigmas": sig, "rms_explained": explained,
                         "_i": i}
         if best is None:
             return out
         taken.append(best.pop("_i"))
         out.append(best)
+
+
+def _columns(problem: Problem, batch: Batch, state: State):
+    """(names, ``C = [r | J | S | G]`` per point, P, k): the residuals, the Jacobian, the k
+    distortions' signatures and the flange-error columns."""
+    r, J, G = evaluate(problem, batch, state)
+    names, S = _signatures(batch, point_gradient_sensor(batch, state), problem.sensor_kind)
+    return names, np.concatenate([r[..., None], J, S, G], axis=-1), J.shape[-1], S.shape[-1]
 
 
 def _jackknife_std(Z, counts, P: int, k: int, chosen: list, noise, H_sel) -> float:

@@ -49,18 +49,34 @@ class DenseLinearization:
         return np.matmul((C * dinv[..., None]).transpose(0, 2, 1), C)
 
 
+def affine(problem: Problem, batch: Batch) -> bool:
+    """Whether ``batch`` is solved in the affine form (a plane, many points)."""
+    return problem.reference_kind == "plane" and batch.n_points >= AFFINE_MIN_POINTS
+
+
+def virtual_batch(batch: Batch) -> Batch:
+    """``batch``'s poses, each with the four virtual points ``0, e_x, e_y, e_z``."""
+    n = len(batch.A_R)
+    return Batch(batch.A_R, batch.A_t, np.broadcast_to(
+        np.vstack([np.zeros(3), np.eye(3)]), (n, 4, 3)).copy(), np.ones((n, 4), bool),
+        batch.pose_index, batch.mount)
+
+
+def affine_rows(C: np.ndarray) -> np.ndarray:
+    """Columns affine in the sensor-frame point, evaluated at ``virtual_batch``'s points
+    ``(n, 4, Q)``, as ``W (n, 4, Q)`` with ``C_j = [1, p_sensor_j] @ W``: rows constant,
+    d/dx, d/dy, d/dz."""
+    W = C.copy()
+    W[:, 1:] -= C[:, :1]
+    return W
+
+
 class AffineLinearization:
     def __init__(self, problem: Problem, batch: Batch, state: State, jacobian: bool = True):
-        n = len(batch.A_R)
-        virtual = Batch(batch.A_R, batch.A_t, np.broadcast_to(
-            np.vstack([np.zeros(3), np.eye(3)]), (n, 4, 3)).copy(), np.ones((n, 4), bool),
-            batch.pose_index, batch.mount)
-        r, J, G = evaluate(problem, virtual, state, with_jacobian=jacobian)
+        r, J, G = evaluate(problem, virtual_batch(batch), state, with_jacobian=jacobian)
         C = np.concatenate([r[..., None], J, G], axis=-1) if jacobian else \
             np.concatenate([r[..., None], G], axis=-1)
-        W = C.copy()
-        W[:, 1:] -= C[:, :1]                          # rows: constant, d/dx, d/dy, d/dz
-        self.batch, self.P, self.W = batch, (J.shape[-1] if jacobian else 0), W
+        self.batch, self.P, self.W = batch, (J.shape[-1] if jacobian else 0), affine_rows(C)
 
     @cached_property
     def r(self) -> np.ndarray:
@@ -75,26 +91,27 @@ class AffineLinearization:
         return noise.sensor_m ** 2 + quad
 
     def grams(self, dinv: np.ndarray) -> np.ndarray:
-        return np.matmul(self.W.transpose(0, 2, 1), np.matmul(self._moments(dinv), self.W))
+        return np.matmul(self.W.transpose(0, 2, 1), np.matmul(moments(self.batch, dinv), self.W))
 
     def cost_grams(self, dinv: np.ndarray, trial=None) -> np.ndarray:
         """As ``DenseLinearization.cost_grams``."""
         W = self.W[:, :, _cost_columns(self.P)]
         if trial is not None:
             W[:, :, 0] = trial.W[:, :, 0]
-        return np.matmul(W.transpose(0, 2, 1), np.matmul(self._moments(dinv), W))
+        return np.matmul(W.transpose(0, 2, 1), np.matmul(moments(self.batch, dinv), W))
 
-    def _moments(self, dinv: np.ndarray) -> np.ndarray:
-        """(n, 4, 4) weighted moments of ``[1, p_sensor]``. They depend on the weights only,
-        not on the state: the last weights' moments are kept on the batch (a trial step
-        reuses the step's)."""
-        kept = getattr(self.batch, "_moments", None)
-        if kept is not None and kept[0] is dinv:
-            return kept[1]
-        s = np.matmul(_monomials(self.batch), dinv[..., None])[..., 0]           # (n, 10)
-        M = s[:, _MOMENT_INDEX]
-        self.batch._moments = (dinv, M)
-        return M
+
+def moments(batch: Batch, dinv: np.ndarray) -> np.ndarray:
+    """(n, 4, 4) moments ``sum_j dinv_j phi_j phi_j^T`` of ``phi = [1, p_sensor]``. They depend
+    on the weights only, not on the state: the last weights' moments are kept on the batch (a
+    trial step reuses the step's)."""
+    kept = getattr(batch, "_moments", None)
+    if kept is not None and kept[0] is dinv:
+        return kept[1]
+    s = np.matmul(_monomials(batch), dinv[..., None])[..., 0]           # (n, 10)
+    M = s[:, _MOMENT_INDEX]
+    batch._moments = (dinv, M)
+    return M
 
 
 def _cost_columns(P: int) -> list[int]:
@@ -130,6 +147,6 @@ def _quadratic_coefficients(Q: np.ndarray) -> np.ndarray:
 
 def linearize(problem: Problem, batch: Batch, state: State, jacobian: bool = True):
     """The fastest exact linearisation for this problem and batch size."""
-    if problem.reference_kind == "plane" and batch.n_points >= AFFINE_MIN_POINTS:
+    if affine(problem, batch):
         return AffineLinearization(problem, batch, state, jacobian)
     return DenseLinearization(problem, batch, state, jacobian)
