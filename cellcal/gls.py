@@ -84,6 +84,20 @@ def standardized(r: np.ndarray, variance: np.ndarray, mask: np.ndarray) -> np.nd
     return z
 
 
+def tukey_weights(r: np.ndarray, variance: np.ndarray, mask: np.ndarray,
+                  scale: float = 1.0) -> np.ndarray:
+    """``robust_weights(standardized(r, variance, mask) / scale, mask, "tukey")`` in fewer
+    passes over large arrays (Tukey's weight needs only ``z^2``)."""
+    w = np.maximum(variance, 1e-30)
+    w *= (TUKEY_C * scale) ** 2
+    np.divide(np.square(r), w, out=w)                   # (z / c)^2
+    np.subtract(1.0, w, out=w)
+    np.fmax(w, 0.0, out=w)
+    np.square(w, out=w)
+    np.multiply(w, mask, out=w)
+    return w
+
+
 def robust_weights(z: np.ndarray, mask: np.ndarray, loss: str) -> np.ndarray:
     """IRLS weights for standardised residuals ``z``: ``linear``, ``huber`` or ``tukey``."""
     w = np.abs(z)                                       # in place from here: large arrays

@@ -61,10 +61,13 @@ def _weights(lin, batch: Batch, noise: NoiseModel, loss: str) -> np.ndarray:
     kept = getattr(lin, "_weights", None)
     if kept is not None and kept[0] is noise and kept[1] == loss:
         return kept[2]
-    z = gls.standardized(lin.r, lin.variance(noise), batch.mask)
-    if noise.robot_position_m == 0 and noise.robot_orientation_rad == 0:
-        z = z / PLAIN_WIDEN
-    w = gls.robust_weights(z, batch.mask, loss)
+    widen = PLAIN_WIDEN if noise.robot_position_m == 0 and noise.robot_orientation_rad == 0 \
+        else 1.0
+    if loss == "tukey":
+        w = gls.tukey_weights(lin.r, lin.variance(noise), batch.mask, widen)
+    else:
+        z = gls.standardized(lin.r, lin.variance(noise), batch.mask)
+        w = gls.robust_weights(z / widen if widen != 1.0 else z, batch.mask, loss)
     lin._weights = (noise, loss, w)
     return w
 
