@@ -32,6 +32,9 @@ class DenseLinearization:
             np.concatenate([r[..., None], G], axis=-1)
 
     def variance(self, noise: NoiseModel) -> np.ndarray:
+        """Each point's variance (n, m), m^2: the sensor's and the robot's part."""
+        if noise.robot_position_m == 0 and noise.robot_orientation_rad == 0:
+            return np.full(self.batch.mask.shape, noise.sensor_m ** 2)
         Gs = self.C[..., 1 + self.P:] * noise.robot_sqrt_cov
         return noise.sensor_m ** 2 + (Gs * Gs).sum(axis=-1)
 
@@ -85,6 +88,9 @@ class AffineLinearization:
             self.batch.mask
 
     def variance(self, noise: NoiseModel) -> np.ndarray:
+        """As ``DenseLinearization.variance``."""
+        if noise.robot_position_m == 0 and noise.robot_orientation_rad == 0:
+            return np.full(self.batch.mask.shape, noise.sensor_m ** 2)
         Ws = self.W[:, :, 1 + self.P:] * noise.robot_sqrt_cov          # (n,4,6)
         Q = np.matmul(Ws, Ws.transpose(0, 2, 1))                       # (n,4,4)
         quad = np.matmul(_quadratic_coefficients(Q)[:, None, :], _monomials(self.batch))[:, 0]
