@@ -26,14 +26,22 @@ UR_TCP_MENU = "Installation > General > TCP"
 UR_FEATURE_MENU = "Installation > Features"
 
 
-def mm(x: Optional[float], nd: int = 3) -> str:
-    """A length in m shown in mm with its unit (``n/a`` for ``None``)."""
-    return "n/a" if x is None else f"{x * 1000.0:.{nd}f} mm"
+def mm(x: Optional[float], nd: int = 3, sig: int = 0) -> str:
+    """A length in m shown in mm with its unit (``n/a`` for ``None``): ``nd`` decimals, more
+    where needed to show ``sig`` significant digits."""
+    return "n/a" if x is None else f"{x * 1000.0:.{_decimals(x * 1000.0, nd, sig)}f} mm"
 
 
-def deg(x: Optional[float], nd: int = 4) -> str:
-    """An angle in rad shown in degrees with its unit (``n/a`` for ``None``)."""
-    return "n/a" if x is None else f"{np.degrees(x):.{nd}f} deg"
+def deg(x: Optional[float], nd: int = 4, sig: int = 0) -> str:
+    """An angle in rad shown in degrees with its unit (``n/a`` for ``None``); ``nd`` and
+    ``sig`` as in ``mm``."""
+    return "n/a" if x is None else f"{np.degrees(x):.{_decimals(np.degrees(x), nd, sig)}f} deg"
+
+
+def _decimals(v: float, nd: int, sig: int) -> int:
+    if not sig or not np.isfinite(v) or v == 0:
+        return nd
+    return int(min(max(nd, sig - 1 - np.floor(np.log10(abs(v)))), 12))
 
 
 def pendant_values(T: Pose) -> dict[str, float]:
@@ -126,14 +134,21 @@ def print_result(result, mount: str, console=None) -> None:
 
 
 def _print_std(result, console) -> None:
+    """One table: the noise model's one-sigma, the leave-one-pose-out jackknife's and the
+    larger (what tolerances are judged on), position along the parent frame's axes and
+    orientation about the sensor's own, at least two significant digits."""
     from rich.table import Table  # noqa: PLC0415
 
-    t = Table(title="One-sigma uncertainty (n/a: held or unobservable)", header_style="bold")
-    t.add_column("axis")
-    t.add_column("position")
-    t.add_column("orientation (about the sensor's axis)")
-    for k in range(3):
-        t.add_row(AXES[k], mm(result.std_position[k], 4), deg(result.std_orientation[k], 4))
+    t = Table(title="One-sigma uncertainty (tolerances use the larger; n/a: held or "
+                    "unobservable)", header_style="bold")
+    for c in ("", "noise model", "jackknife", "larger"):
+        t.add_column(c)
+    empirical = result.std_position_empirical + result.std_orientation_empirical
+    larger = result.std_position_larger + result.std_orientation_larger
+    for k, model in enumerate(result.std_position + result.std_orientation):
+        show = (lambda v: mm(v, 4, sig=2)) if k < 3 else (lambda v: deg(v, 4, sig=2))
+        label = AXES[k] if k < 3 else f"r{AXES[k - 3]} (about the sensor's {AXES[k - 3]})"
+        t.add_row(label, show(model), show(empirical[k]), show(larger[k]))
     console.print(t)
 
 

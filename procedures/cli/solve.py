@@ -24,26 +24,13 @@ def register(subparsers) -> None:
 
 
 def print_added(result, console=None) -> None:
-    """The issue-10 figures for people (a ``SolveResult``): both one-sigmas, the held-out
-    prediction, the rejected share, warnings."""
+    """The issue-10 figures for people (a ``SolveResult``) beside the one-sigma table: the
+    held-out prediction, the rejected share, warnings."""
     from rich.console import Console  # noqa: PLC0415
-    from rich.table import Table  # noqa: PLC0415
-
-    from cellcal.formatting import deg, mm  # noqa: PLC0415
 
     console = console or Console()
     if result.method != "gls" or not result.converged:
         return
-    t = Table(title="One-sigma: noise model, leave-one-pose-out jackknife, and the larger "
-                    "(used for tolerances)", header_style="bold")
-    for c in ("axis", "position model", "position jackknife", "orientation model",
-              "orientation jackknife"):
-        t.add_column(c)
-    for k in range(3):
-        t.add_row("xyz"[k], mm(result.std_position[k], 4),
-                  mm(result.std_position_empirical[k], 4), deg(result.std_orientation[k], 4),
-                  deg(result.std_orientation_empirical[k], 4))
-    console.print(t)
     pe = result.prediction_error
     if pe:
         parts = [f"{name} {pe[key] * 1e3:.4f} mm" for name, key in

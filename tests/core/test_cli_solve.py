@@ -52,17 +52,24 @@ def test_solve_for_people_and_unobservable_exit_3(capsys):
     code_json, out_json, _ = run(capsys, "solve", path, "--json")
     res = json.loads(out_json)
     assert code_json == 3
-    rows = dict((m[1], (m[2], m[3])) for m in re.finditer(
-        r"│ ([xyz])\s+│ ([0-9.]+) mm\s+│ ([0-9.]+ deg|n/a)\s+│", out))
-    assert sorted(rows) == ["x", "y", "z"], out
-    for k, axis in enumerate("xyz"):
-        pos_mm, ori = rows[axis]
-        assert float(pos_mm) == pytest.approx(res["std"]["position"][k] * 1000, abs=6e-5)
-        std_o = res["std"]["orientation"][k]
-        if std_o is None:
-            assert ori == "n/a" and axis == "z"
-        else:
-            assert float(ori.split()[0]) == pytest.approx(np.degrees(std_o), abs=6e-5)
+    # one row per component: the noise model's, the jackknife's and the larger one-sigma
+    cell = r"([0-9.]+ (?:mm|deg)|n/a)"
+    rows = {m[1]: m.groups()[1:] for m in re.finditer(
+        rf"│ (r?[xyz])\b[^│]*│ {cell}\s+│ {cell}\s+│ {cell}\s+│", out)}
+    assert sorted(rows) == ["rx", "ry", "rz", "x", "y", "z"], out
+    for k, axis in enumerate(["x", "y", "z", "rx", "ry", "rz"]):
+        scale, unit = (1000.0, "mm") if k < 3 else (np.degrees(1.0), "deg")
+        part = "position" if k < 3 else "orientation"
+        for shown, key in zip(rows[axis], ("std", "std_empirical", "std_larger")):
+            value = res[key][part][k % 3]
+            if value is None:
+                assert shown == "n/a" and axis == "rz"
+                continue
+            number, shown_unit = shown.split()
+            assert shown_unit == unit
+            digits = len(number.split(".")[1])
+            assert float(number) == pytest.approx(value * scale, abs=0.51 * 10 ** -digits)
+            assert value * scale >= 10 ** (-digits + 1)        # two significant digits at least
     m = re.search(r"Residuals: rms ([0-9.]+) mm, max ([0-9.]+) mm", out)
     assert float(m[1]) == pytest.approx(res["rms"] * 1000, abs=6e-5)
     assert float(m[2]) == pytest.approx(res["max_abs"] * 1000, abs=6e-5)
