@@ -114,11 +114,23 @@ def export_lines(T: Pose, mount: str = "flange", name: str = "sensor") -> list[s
     ]
 
 
-def print_result(result, mount: str, console=None) -> None:
-    """A ``SolveResult`` for people; an unconverged result prints no numbers."""
+def new_console(**kw):
+    """A rich ``Console`` (keywords as rich's) for every command: a closed stdout raises
+    ``BrokenPipeError``, which the command line turns into its quiet exit 141 (rich's own
+    answer is ``SystemExit(1)``)."""
     from rich.console import Console  # noqa: PLC0415
 
-    console = console or Console()
+    class _Console(Console):
+        def on_broken_pipe(self) -> None:
+            self.quiet = True
+            raise BrokenPipeError("stdout closed")
+
+    return _Console(**kw)
+
+
+def print_result(result, mount: str, console=None) -> None:
+    """A ``SolveResult`` for people; an unconverged result prints no numbers."""
+    console = console or new_console()
     if not result.converged:
         console.print(f"[bold red]The solve did not converge[/] ({result.message}, "
                       f"{result.iterations} iterations): no result is given.")

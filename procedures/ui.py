@@ -12,6 +12,7 @@ from typing import Iterable, Optional
 
 from rich.console import Console
 
+from cellcal.formatting import new_console
 from cellcal.procedures.steps import Prompt, Record, Move
 
 
@@ -19,7 +20,7 @@ class Ui:
     def __init__(self, yes: bool = False, json: bool = False,
                  answers: Optional[Iterable[str]] = None, console: Optional[Console] = None):
         self.yes = yes
-        self.console = console or Console(stderr=json, highlight=False)
+        self.console = console or new_console(stderr=json, highlight=False)
         self._answers = list(answers) if answers is not None else None
 
     def print(self, *args, **kw) -> None:

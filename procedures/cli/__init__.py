@@ -141,8 +141,29 @@ def main(argv: list[str] | None = None) -> int:
         except BrokenPipeError:
             _quiet_stdout()
             return EXIT_BROKEN_PIPE
+    if getattr(args, "quick_exit", False):
+        _QUICK_EXIT.append(code)
     return code
 
 
+_QUICK_EXIT: list[int] = []
+
+
+def entry() -> None:
+    """The ``cellcal`` program. A command that holds no device and writes no file
+    (``set_defaults(quick_exit=True)``: ``solve``) ends without Python's teardown, which after
+    a large solve (freeing every array, finalising numpy and rich) takes 20-30 ms: there is
+    nothing to finalise once stdout and stderr are flushed."""
+    code = main()
+    if _QUICK_EXIT:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):
+                pass
+        os._exit(code)
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

@@ -67,8 +67,6 @@ def run(args) -> int:
                           "abb": {"trans_mm": trans.tolist(), "rot": q.tolist()},
                           "rpy_deg": np.degrees(pose.as_rpy()).tolist()}))
     else:
-        from rich.console import Console  # noqa: PLC0415
-
-        from cellcal.formatting import pose_table  # noqa: PLC0415
-        Console().print(pose_table("Pose", pose))
+        from cellcal.formatting import new_console, pose_table  # noqa: PLC0415
+        new_console().print(pose_table("Pose", pose))
     return 0

@@ -20,15 +20,15 @@ def register(subparsers) -> None:
     p.add_argument("--weights", choices=("auto", "model", "plain"), default="auto",
                    help="auto (default): the per-pose noise model or plain per-point weights, "
                         "whichever predicts held-out poses better")
-    p.set_defaults(handler=run)
+    p.set_defaults(handler=run, quick_exit=True)
 
 
 def print_added(result, console=None) -> None:
     """The issue-10 figures for people (a ``SolveResult``) beside the one-sigma table: the
     held-out prediction, the rejected share, warnings."""
-    from rich.console import Console  # noqa: PLC0415
+    from cellcal.formatting import new_console  # noqa: PLC0415
 
-    console = console or Console()
+    console = console or new_console()
     if result.method != "gls" or not result.converged:
         return
     pe = result.prediction_error
@@ -77,8 +77,8 @@ def run(args) -> int:
         if result.ambiguous:
             print(f"cellcal solve: {result.ambiguous}", file=sys.stderr)
     elif result.clutter:               # no numbers that cannot be trusted
-        from rich.console import Console  # noqa: PLC0415
-        console = Console()
+        from cellcal.formatting import new_console  # noqa: PLC0415
+        console = new_console()
         console.print(f"[bold red]{result.clutter}[/]")
         for w in result.warnings:
             console.print(f"[bold yellow]warning:[/] {w}")

@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from cellcal.procedures.cli import main
 
@@ -39,11 +40,14 @@ def test_building_the_parser_imports_no_heavy_module():
     assert "cellcal.procedures.cli.solve" in out          # the commands were registered
 
 
-def test_a_closed_stdout_ends_quietly():
+@pytest.mark.parametrize("args", [
+    ("plan", "--config", str(CELLS / "point-sphere.yaml"), "--json", "--candidates", "200"),
+    ("solve", str(CELLS.parent / "datasets" / "stripe-plane.jsonl")),     # rich's tables
+])
+def test_a_closed_stdout_ends_quietly(args):
     r, w = os.pipe()
     os.close(r)                                             # nobody reads: the write fails
-    p = _cellcal("plan", "--config", str(CELLS / "point-sphere.yaml"), "--json",
-                 "--candidates", "200", stdout=w, stderr=subprocess.PIPE)
+    p = _cellcal(*args, stdout=w, stderr=subprocess.PIPE)
     os.close(w)
     err = p.communicate(timeout=300)[1].decode()
     assert p.returncode == 141, err
