@@ -21,6 +21,7 @@ against ``scipy.spatial.transform.Rotation`` in the tests.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -37,16 +38,19 @@ def skew(w: Sequence[float]) -> np.ndarray:
 
 
 def so3_exp(w: Sequence[float]) -> np.ndarray:
-    """Rotation matrix of the rotation vector ``w`` (rad), Rodrigues' formula."""
-    w = np.asarray(w, dtype=float).reshape(3)
-    theta2 = float(w @ w)
-    W = skew(w)
+    """Rotation matrix of the rotation vector ``w`` (rad), Rodrigues' formula
+    ``I + a W + b W^2`` written out (scalar arithmetic: it is called once per pose read)."""
+    x, y, z = np.asarray(w, dtype=float).reshape(3).tolist()
+    theta2 = x * x + y * y + z * z
     if theta2 < 1e-12:  # Taylor series, exact to double precision below 1e-6 rad
         a, b = 1.0 - theta2 / 6.0, 0.5 - theta2 / 24.0
     else:
-        theta = np.sqrt(theta2)
-        a, b = np.sin(theta) / theta, (1.0 - np.cos(theta)) / theta2
-    return np.eye(3) + a * W + b * (W @ W)
+        theta = math.sqrt(theta2)
+        a, b = math.sin(theta) / theta, (1.0 - math.cos(theta)) / theta2
+    bxy, bxz, byz = b * x * y, b * x * z, b * y * z
+    return np.array([[1.0 - b * (y * y + z * z), bxy - a * z, bxz + a * y],
+                     [bxy + a * z, 1.0 - b * (x * x + z * z), byz - a * x],
+                     [bxz - a * y, byz + a * x, 1.0 - b * (x * x + y * y)]])
 
 
 def quat_from_matrix(R: np.ndarray) -> np.ndarray:
