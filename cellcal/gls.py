@@ -26,6 +26,7 @@ class NormalEquations:
     H: np.ndarray        # (P, P) information
     g: np.ndarray        # (P,) gradient J^T Sigma^-1 r
     cost: float          # r^T Sigma^-1 r (weighted)
+    K_inv: np.ndarray | None = None   # (n, 6, 6) per pose: a trial's cost on the same weights
 
 
 def dinv(mask: np.ndarray, weights: np.ndarray, noise: NoiseModel) -> np.ndarray:
@@ -54,18 +55,24 @@ def normal_equations(Z: np.ndarray, P: int, noise: NoiseModel) -> NormalEquation
         S = Z.sum(axis=0)
         return NormalEquations(S[1:1 + P, 1:1 + P], S[1:1 + P, 0], float(S[0, 0]))
     K, B, e = _woodbury(Z, P, noise)
-    sol = np.linalg.solve(K, np.concatenate([B.transpose(0, 2, 1), e[..., None]], axis=-1))
+    K_inv = np.linalg.inv(K)                   # K = I + Gs^T D^-1 Gs: symmetric, >= I
+    sol = np.matmul(K_inv, np.concatenate([B.transpose(0, 2, 1), e[..., None]], axis=-1))
     KB, Ke = sol[..., :-1], sol[..., -1]
     Bf = B.transpose(1, 0, 2).reshape(P, B.shape[0] * 6)   # (P, n*6): one product over poses
     H = Z[:, 1:1 + P, 1:1 + P].sum(axis=0) - Bf @ KB.reshape(B.shape[0] * 6, P)
     g = Z[:, 1:1 + P, 0].sum(axis=0) - np.einsum("npk,nk->p", B, Ke)
     cost = float(Z[:, 0, 0].sum()) - float(np.einsum("nk,nk->", e, Ke))
-    return NormalEquations(H, g, cost)
+    return NormalEquations(H, g, cost, K_inv)
 
 
-def weighted_cost(Z: np.ndarray, noise: NoiseModel) -> float:
-    """``r^T Sigma^-1 r`` from the grams of ``[r | G]`` (no Jacobian columns)."""
-    return normal_equations(Z, 0, noise).cost
+def weighted_cost(Z: np.ndarray, noise: NoiseModel, K_inv: np.ndarray | None = None) -> float:
+    """``r^T Sigma^-1 r`` from the grams of ``[r | G]`` (no Jacobian columns). ``K_inv``: the
+    normal equations' per-pose ``K^-1`` when ``Z``'s G block and weights are theirs (a trial
+    step judged under the step's covariance), which saves solving for it again."""
+    if K_inv is None or (noise.robot_position_m == 0 and noise.robot_orientation_rad == 0):
+        return normal_equations(Z, 0, noise).cost
+    e = Z[:, 1:7, 0] * noise.robot_sqrt_cov
+    return float(Z[:, 0, 0].sum()) - float(np.einsum("nk,nkl,nl->", e, K_inv, e))
 
 
 def per_pose_information(Z: np.ndarray, P: int, noise: NoiseModel) -> np.ndarray:

@@ -17,6 +17,7 @@ from functools import cached_property
 
 import numpy as np
 
+from cellcal import gls
 from cellcal.model import Batch, Problem, State, evaluate
 from cellcal.noise import NoiseModel
 
@@ -41,6 +42,10 @@ class DenseLinearization:
     def grams(self, dinv: np.ndarray) -> np.ndarray:
         Cd = self.C * dinv[..., None]
         return np.matmul(Cd.transpose(0, 2, 1), self.C)
+
+    def unit_grams(self, noise: NoiseModel) -> np.ndarray:
+        """The grams with every real point at full weight (``dinv = mask / sensor^2``)."""
+        return self.grams(_unit_dinv(self.batch, noise))
 
     def cost_grams(self, dinv: np.ndarray, trial=None) -> np.ndarray:
         """The grams of ``[r | G]`` alone (what ``gls.weighted_cost`` needs); with ``trial`` (a
@@ -99,6 +104,10 @@ class AffineLinearization:
     def grams(self, dinv: np.ndarray) -> np.ndarray:
         return np.matmul(self.W.transpose(0, 2, 1), np.matmul(moments(self.batch, dinv), self.W))
 
+    def unit_grams(self, noise: NoiseModel) -> np.ndarray:
+        """As ``DenseLinearization.unit_grams``."""
+        return self.grams(_unit_dinv(self.batch, noise))
+
     def cost_grams(self, dinv: np.ndarray, trial=None) -> np.ndarray:
         """As ``DenseLinearization.cost_grams``."""
         W = self.W[:, :, _cost_columns(self.P)]
@@ -107,16 +116,28 @@ class AffineLinearization:
         return np.matmul(W.transpose(0, 2, 1), np.matmul(moments(self.batch, dinv), W))
 
 
+def _unit_dinv(batch: Batch, noise: NoiseModel) -> np.ndarray:
+    """``mask / sensor^2``, one array per batch and sensor noise (its moments are kept)."""
+    kept = getattr(batch, "_unit_dinv", None)
+    if kept is None or kept[0] != noise.sensor_m:
+        kept = batch._unit_dinv = (noise.sensor_m, gls.dinv(batch.mask, batch.mask, noise))
+    return kept[1]
+
+
 def moments(batch: Batch, dinv: np.ndarray) -> np.ndarray:
     """(n, 4, 4) moments ``sum_j dinv_j phi_j phi_j^T`` of ``phi = [1, p_sensor]``. They depend
-    on the weights only, not on the state: the last weights' moments are kept on the batch (a
-    trial step reuses the step's)."""
+    on the weights only, not on the state: the last few weights' moments are kept on the batch
+    (a trial step reuses the step's, every fit the unit weights')."""
     kept = getattr(batch, "_moments", None)
-    if kept is not None and kept[0] is dinv:
-        return kept[1]
+    if kept is None:
+        kept = batch._moments = []
+    for d, M in kept:
+        if d is dinv:
+            return M
     s = np.matmul(_monomials(batch), dinv[..., None])[..., 0]           # (n, 10)
     M = s[:, _MOMENT_INDEX]
-    batch._moments = (dinv, M)
+    kept.insert(0, (dinv, M))
+    del kept[3:]
     return M
 
 

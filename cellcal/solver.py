@@ -117,8 +117,7 @@ def _lm(problem: Problem, batch: Batch, state: State, noise: NoiseModel, estimat
         # down-weighted points) and held still while the rest is solved; it is judged again
         # once the first, Huber stage is over
         if obs is None:
-            unit = gls.normal_equations(lin.grams(gls.dinv(batch.mask, batch.mask, noise)), P,
-                                        noise)
+            unit = gls.normal_equations(lin.unit_grams(noise), P, noise)
             obs = analyse(unit.H, problem, lengths, STD_LIMIT_M)
         accepted = False
         for _ in range(12):
@@ -132,7 +131,7 @@ def _lm(problem: Problem, batch: Batch, state: State, noise: NoiseModel, estimat
             # the trial is linearised in full (accepted, it is the next iteration's) and judged
             # as the step was made: the same weights, this state's noise covariance
             lin_t = linearize(problem, batch, trial)
-            c_t = gls.weighted_cost(lin.cost_grams(d, trial=lin_t), noise)
+            c_t = gls.weighted_cost(lin.cost_grams(d, trial=lin_t), noise, ne.K_inv)
             if c_t <= ne.cost:
                 state, lin, accepted = trial, lin_t, True
                 lam = max(lam / 10.0, 1e-12)
