@@ -1,8 +1,10 @@
 """Plain warnings about the data after a solve: clutter, poses that gave nothing, residual trends.
 
 * Rejected share: points left out by the per-pose segmentation plus points the joint fit
-  rejected (Tukey weight 0), over all points. Above ``limit`` the result is "mostly clutter"
-  (exit 5).
+  rejected (Tukey weight 0), over all points. Above ``limit``, or above half when what is
+  left determines none of the sensor pose, the result is "mostly clutter" (exit 5).
+* Undetermined: all poses one flange pose; none of the sensor pose's six components
+  determined (the pose is then the first guess's, and is not printed as a result).
 * Skipped poses: the segmentation found no shape there (by id, with the reason). Silent poses:
   kept, but every point rejected by the joint fit.
 * Residual patterns: per pose, the share of the residuals' variance a straight trend along the
@@ -117,9 +119,12 @@ def finish_diagnostics(res, problem: Problem, batch: Batch, n_total: int, shapes
         res.warnings.append(f"{res.rejected_share:.0%} of the points were rejected as clutter "
                             f"or outliers ({n_seg} by the per-pose shape search, {n_fit} by the "
                             "joint fit)")
-    if res.rejected_share > limit:
+    nothing = res.converged and all(v is None for v in res.std_position + res.std_orientation)
+    if res.rejected_share > limit or (nothing and res.rejected_share > UNDETERMINED_CLUTTER):
+        why = f"limit {limit:.0%}" if res.rejected_share > limit else \
+            "and what is left determines none of the sensor pose"
         res.clutter = (f"mostly clutter: {res.rejected_share:.0%} of the points are not on the "
-                       f"reference (limit {limit:.0%}); aim the sensor at the reference")
+                       f"reference ({why}); aim the sensor at the reference")
         res.warnings.append(res.clutter)
     noise = res.model_noise or res.noise
     if noise is not None:
@@ -147,7 +152,31 @@ def finish_diagnostics(res, problem: Problem, batch: Batch, n_total: int, shapes
                 f"the residuals follow a straight trend {along} in {len(res.residual_patterns)} "
                 f"of {n_rows} poses, larger than the robot noise explains: the sensor model may "
                 "be wrong (a scale error or a tilt of the laser plane)")
+    _undetermined(res, dataset, batch)
     _disagreement(res)
+
+
+UNDETERMINED_CLUTTER = 0.5   # rejected share above which an undetermined result is clutter
+SAME_POSE_M = 1e-4        # flange poses closer than this (and SAME_POSE_RAD) count as one
+SAME_POSE_RAD = 1e-3
+
+
+def _undetermined(res, dataset, batch: Batch) -> None:
+    """Say so when the poses are all one, and when the data determine none of the sensor
+    pose's six components (what is printed then is the first guess, moved along directions
+    the data cannot tell)."""
+    flanges = [dataset.samples[i].flange for i in batch.pose_index]
+    if len(flanges) >= 2:
+        far = max(max(f.distance_to(flanges[0])[0] / SAME_POSE_M,
+                      f.distance_to(flanges[0])[1] / SAME_POSE_RAD) for f in flanges)
+        if far <= 1.0:
+            res.warnings.append(
+                f"all {len(flanges)} poses with points are the same flange pose (within "
+                f"{SAME_POSE_M * 1e3:.1f} mm / {np.degrees(SAME_POSE_RAD):.2f} deg): a "
+                "calibration needs poses that differ in position and orientation")
+    if res.converged and all(v is None for v in res.std_position + res.std_orientation):
+        res.warnings.append("the data determine none of the sensor pose's six components: "
+                            "the pose shown is the first guess's, not a result")
 
 
 def _disagreement(res) -> None:

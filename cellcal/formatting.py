@@ -135,6 +135,12 @@ def print_result(result, mount: str, console=None) -> None:
         console.print(f"[bold red]The solve did not converge[/] ({result.message}, "
                       f"{result.iterations} iterations): no result is given.")
         return
+    if all(v is None for v in result.std_position + result.std_orientation):
+        console.print("[bold red]The data determine none of the sensor pose's six "
+                      "components[/]: no pose is given (see below for what cannot be "
+                      "determined).")
+        _print_reference_and_fit(result, console)
+        return
     console.print(pose_table(f"Sensor pose {frames.tool_frame_name(mount)}",
                              result.sensor_pose))
     if result.method == "roebrock2006":

@@ -420,6 +420,8 @@ def _ambiguity(res: SolveResult, best: Candidate, cands: list, problem: Problem,
     that stopped early along one flat valley are not two solutions."""
     sp = [v for v in res.std_position_larger if v is not None]
     so = [v for v in res.std_orientation_larger if v is not None]
+    if not sp and not so:
+        return                  # nothing of the sensor pose is determined: no two solutions
     lim_p = max(3 * float(np.linalg.norm(sp)) if sp else 0.0, 5e-4)
     lim_r = max(3 * float(np.linalg.norm(so)) if so else 0.0, np.radians(0.5))
 

@@ -257,3 +257,31 @@ def test_a_sphere_guessed_on_the_wrong_side_of_the_laser_plane_still_gives_the_a
     assert res.exit_code == res0.exit_code == 0
     dp, dr = res.sensor_pose.distance_to(res0.sensor_pose)
     assert dp < 1e-4 and dr < np.radians(0.01)
+
+
+def test_all_poses_alike_is_said_and_no_pose_is_printed(capsys, tmp_path):
+    ds = make_dataset(seed=3)
+    first = ds.samples[0]
+    ds.samples = [type(first)(first.flange, first.points, id=i) for i in range(20)]
+    res = solve(ds)
+    assert res.exit_code == 3 and not res.ambiguous
+    assert all(v is None for v in res.std_position_larger + res.std_orientation_larger)
+    assert any("all 20 poses with points are the same flange pose" in w for w in res.warnings)
+    assert any("determine none of the sensor pose's six components" in w for w in res.warnings)
+    p = tmp_path / "same.jsonl"
+    write_dataset(p, ds)
+    assert main(["solve", str(p)]) == 3
+    out = capsys.readouterr().out
+    assert "no pose is given" in out and "UR pose" not in out
+
+
+def test_random_points_are_mostly_clutter_not_an_ambiguity():
+    """Random points in the laser plane: some poses' searches find a circle in them, the joint
+    fit then determines nothing; that is clutter (exit 5), not two solutions (it was exit 4)."""
+    ds = make_dataset(seed=4, reference="sphere", n_points=60, n_poses=15)
+    rng = np.random.default_rng(1)
+    ds.samples = [type(s)(s.flange, rng.uniform([-0.05, 0, 0.1], [0.05, 0, 0.3], (60, 3)),
+                          id=s.id) for s in ds.samples]
+    res = solve(ds)
+    assert res.exit_code == 5 and res.clutter.startswith("mostly clutter")
+    assert not res.ambiguous
