@@ -65,16 +65,21 @@ def test_demo_json_and_truth_within_reported_sigma(tmp_path, capsys):
     # the first calibration, solved again from its dataset: truth within 3 reported sigma
     res = solve(read_dataset(summary["dataset"]))
     spec, truth = res.to_spec_dict(), Pose.from_ur(SENSOR_TRUTH)
-    err_p = res.sensor_pose.t - truth.t
-    err_o = (res.sensor_pose.inverse() @ truth).log()[3:]
+    # the error in the covariance's own terms: position along the flange's axes, orientation
+    # about the sensor's (estimate = truth moved by err)
+    err = np.concatenate([res.sensor_pose.t - truth.t,
+                          (truth.inverse() @ res.sensor_pose).log()[3:]])
     # judged, as calibrate judges its tolerances, on the larger of the model and the jackknife
-    # one-sigma (the figure cellcal reports as how far to trust the result): the six errors in
-    # units of it, jointly, inside the chi-square(6) 99.9 % bound (one component at 3 sigma is
-    # a 1.6 % event among six; the joint bound is the test of honest one-sigmas)
-    std = spec["std_larger"]
-    z = np.concatenate([err_p / np.array(std["position"]), err_o / np.array(std["orientation"])])
-    assert float(np.sum(z ** 2)) <= 22.46, z
-    assert np.all(np.abs(z) <= 4.0), z
+    # one-sigma (the figure cellcal reports as how far to trust the result), with the model's
+    # correlations: the error's Mahalanobis distance inside the chi-square(6) 99.9 % bound. A
+    # sum of squared per-component z is not chi-square(6) here: x and the rotation about y are
+    # correlated at about -0.8, and with honest one-sigmas that sum passed 22.46 in 1 of 40
+    # simulated runs of this plan
+    larger = np.array(spec["std_larger"]["position"] + spec["std_larger"]["orientation"])
+    C = res.covariance[:6, :6]
+    scale = larger / np.sqrt(np.diag(C))
+    assert float(err @ np.linalg.solve(C * np.outer(scale, scale), err)) <= 22.46, err / larger
+    assert np.all(np.abs(err / larger) <= 4.0), err / larger
     # the dataset came through the real drivers: UR model and version from the emulator
     header = json.loads(Path(summary["dataset"]).read_text().splitlines()[0])
     assert header["robot"]["version"].startswith("5.") and "truth" not in header
