@@ -26,8 +26,13 @@ AFFINE_MIN_POINTS = 20000      # below this the dense form is as fast and simple
 
 class DenseLinearization:
     def __init__(self, problem: Problem, batch: Batch, state: State, jacobian: bool = True):
+        self.batch, self.P = batch, (problem.n_params if jacobian else 0)
+        if jacobian and problem.n_params == len(problem.all_names):
+            # written in place: large batches (a sphere's every point) copy nothing
+            self.C = np.empty(batch.mask.shape + (1 + self.P + 6,))
+            self.r = evaluate(problem, batch, state, out=self.C)[0]
+            return
         r, J, G = evaluate(problem, batch, state, with_jacobian=jacobian)
-        self.batch, self.P = batch, (J.shape[-1] if jacobian else 0)
         self.r = r
         self.C = np.concatenate([r[..., None], J, G], axis=-1) if jacobian else \
             np.concatenate([r[..., None], G], axis=-1)

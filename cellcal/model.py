@@ -215,11 +215,11 @@ def _cross(out: np.ndarray, a: np.ndarray, b: np.ndarray, sign: float = 1.0) -> 
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
     for k, (x, y, u, v) in enumerate(((a1, b2, a2, b1), (a2, b0, a0, b2), (a0, b1, a1, b0))):
-        o = out[..., k]
-        np.multiply(x, y, out=o)
+        o = x * y                   # contiguous: ``out`` is often a strided slice
         o -= u * v
         if sign != 1.0:
             o *= sign
+        out[..., k] = o
 
 
 def _parent_and_reference(batch: Batch, X: Pose) -> tuple[np.ndarray, np.ndarray]:
@@ -280,10 +280,15 @@ def _sphere_residual_and_gradient(batch: Batch, p: np.ndarray, ref: Sphere):
 
 
 def evaluate(problem: Problem, batch: Batch, state: State, with_noise_jacobian: bool = True,
-             with_jacobian: bool = True):
+             with_jacobian: bool = True, out: np.ndarray | None = None):
     """Residuals ``r (n,m)`` (0 where padded), Jacobian ``J (n,m,P)`` over the freed
     parameters and, optionally, ``G (n,m,6)``: the residuals' derivative by the robot's flange
-    error ``delta``. ``J`` and ``G`` are junk at padded entries: weight them by the mask."""
+    error ``delta``. ``J`` and ``G`` are junk at padded entries: weight them by the mask.
+    ``out (n, m, 1+P+6)``: written as ``[r | J | G]``, the three returned as its views (only
+    with both Jacobians asked for and every parameter freed)."""
+    if out is not None and not (with_jacobian and with_noise_jacobian
+                                and len(problem.free) == len(problem.all_names)):
+        raise ValueError("evaluate(out=...) needs both Jacobians and every parameter freed")
     X, ref = state.X, state.reference
     q, p = _parent_and_reference(batch, X)                            # (n,m,3) each
     plane = isinstance(ref, Plane)
@@ -297,7 +302,8 @@ def evaluate(problem: Problem, batch: Batch, state: State, with_noise_jacobian: 
     J = None
     if with_jacobian:
         n, m = r.shape
-        J_all = np.empty((n, m, len(problem.all_names)))
+        J_all = out[..., 1:1 + len(problem.all_names)] if out is not None else \
+            np.empty((n, m, len(problem.all_names)))
         J_all[..., 0:3] = g_parent
         # d q / d dw = -R [p_s]x  =>  d r / d dw = p_s x (R^T g)
         _cross(J_all[..., 3:6], batch.p_s, g_parent @ X.R)
@@ -315,7 +321,7 @@ def evaluate(problem: Problem, batch: Batch, state: State, with_noise_jacobian: 
     if not with_noise_jacobian:
         return r, J, None
     n, m = r.shape
-    G = np.empty((n, m, 6))
+    G = out[..., -6:] if out is not None else np.empty((n, m, 6))
     if frames.sensor_is_tool(batch.mount):
         # p = T_bf exp(delta) q: d p = R_bf (v + w x q)  => dr/dv = g R_bf, dr/dw = q x (g R_bf)
         G[..., :3] = g_parent
@@ -324,4 +330,7 @@ def evaluate(problem: Problem, batch: Batch, state: State, with_noise_jacobian: 
         # p = exp(-delta) T_fb X p_s: d p = -(v + w x p)  => dr/dv = -g, dr/dw = -(p x g)
         G[..., :3] = -grad
         _cross(G[..., 3:], p, grad, -1.0)
+    if out is not None:
+        out[..., 0] = r
+        r = out[..., 0]
     return r, J, G
