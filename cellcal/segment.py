@@ -29,6 +29,7 @@ FLOOR_M = 2e-5              # inlier threshold never below 20 um
 FIRST_THRESHOLD_M = 5e-4    # the RANSAC pass's threshold (before the inliers' spread is known)
 K_SIGMA = 5.0               # final threshold: this many robust sigma of the inliers
 MIN_SHARE = 0.10            # a shape with fewer than this share of the pose's points: not found
+MAX_THRESHOLD_FIRSTS = 4    # the refined inlier threshold: at most this many RANSAC thresholds
 
 
 @dataclass
@@ -65,6 +66,25 @@ def _circles(P: np.ndarray):
         uy = (a2 * (c[:, 0] - b[:, 0]) + b2 * (a[:, 0] - c[:, 0]) + c2 * (b[:, 0] - a[:, 0])) / d
     cen = np.stack([ux, uy], axis=1)
     return cen, np.linalg.norm(a - cen, axis=1)
+
+
+def _spheres_through_three(P: np.ndarray, R: float) -> dict:
+    """The spheres of radius ``R`` through point triples ``P (k, 3, 3)``: both centres of each,
+    ``circumcentre +- sqrt(R^2 - rho^2) n`` (``rho`` the triangle's circumradius, ``n`` its
+    normal), as hypotheses ``{"c" (2k, 3), "r" (2k,)}``; nan where ``rho > R`` or collinear."""
+    a, b, c = P[:, 0], P[:, 1], P[:, 2]
+    u, v = b - a, c - a
+    w = np.cross(u, v)
+    w2 = (w * w).sum(1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # circumcentre: a + ((|u|^2 v - |v|^2 u) x w) / (2 |w|^2)
+        cc = a + np.cross((u * u).sum(1)[:, None] * v - (v * v).sum(1)[:, None] * u, w) / \
+            (2 * w2[:, None])
+        rho2 = ((cc - a) ** 2).sum(1)
+        h = np.sqrt(np.where(rho2 <= R * R, R * R - rho2, np.nan))
+        n = w / np.sqrt(w2)[:, None]
+    centres = np.concatenate([cc + h[:, None] * n, cc - h[:, None] * n])
+    return {"c": centres, "r": np.full(len(centres), R)}
 
 
 def _lsq(A: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -122,7 +142,10 @@ class _Model:
 
     def __init__(self, shape: str, radius: float | None, radius_known: bool):
         self.shape, self.R, self.known = shape, radius, radius_known
-        self.k = {"line": 2, "circle": 3, "plane": 3, "sphere": 4}[shape]
+        # a sphere of known radius through three points (two of them): far more all-inlier
+        # samples in heavy clutter than four points give (0.22^3 against 0.22^4)
+        self.k = {"line": 2, "circle": 3, "plane": 3,
+                  "sphere": 3 if (radius_known and radius) else 4}[shape]
 
     def coords(self, p: np.ndarray) -> np.ndarray:
         return p[:, [0, 2]] if self.shape in ("line", "circle") else p
@@ -141,6 +164,8 @@ class _Model:
         if self.shape == "circle":
             c, r = _circles(S)
             return {"c": c, "r": r}
+        if self.k == 3:
+            return _spheres_through_three(S, self.R)
         # sphere through 4 points: linear solve of |p|^2 = 2 c.p + e
         A = np.concatenate([2 * S, np.ones(S.shape[:2] + (1,))], axis=2)
         b = (S ** 2).sum(2)
@@ -264,7 +289,9 @@ def _fit_pose(model: _Model, p: np.ndarray, rng, floor_m: float):
         best = model.refit(q[inl])
         d = model.distances(best, q)[0]
         sigma = 1.4826 * float(median(d[inl]))
-        thr = max(K_SIGMA * sigma, floor_m)
+        # at most a few RANSAC thresholds: a refit that took in clutter would otherwise widen
+        # its threshold round after round until every point of the pose is an "inlier"
+        thr = min(max(K_SIGMA * sigma, floor_m), MAX_THRESHOLD_FIRSTS * first)
         new = d <= thr
         if np.array_equal(new, inl):
             break

@@ -197,6 +197,35 @@ def add_clutter(ds: Dataset, share: float = 0.75, background: bool = True,
     return Dataset(ds.header, out, ds.path)
 
 
+def add_background_cloud(ds: Dataset, n_rays: int = 900, speckle: float = 0.1,
+                         fov_deg: float = 40.0, seed: int = 0) -> Dataset:
+    """A 3D camera's scans of a sphere: a ray grid over ``fov_deg`` whose rays that miss the
+    sphere hit a background plane 60 mm below its centre (base ``z``), within 0.5 m, with
+    ``speckle`` times as many speckle points over the view (depth 0.08-0.4 m): about 75 %
+    clutter at the defaults. The points of ``ds`` are replaced; 10 um noise along each ray."""
+    rng = np.random.default_rng(seed)
+    X = Pose.from_ur(ds.header.truth["sensor_pose"])
+    ref = Sphere(np.array(ds.header.truth["reference"]["center"]),
+                 ds.header.truth["reference"]["radius"])
+    background = Plane(np.array([0.0, 0.0, 1.0]), ref.center[2] - 0.06)
+    dirs = _rays("cloud", n_rays, fov_deg)
+    tan = np.tan(np.radians(fov_deg / 2))
+    out = []
+    for s in ds.samples:
+        T = s.flange @ X
+        dw = dirs @ T.R.T
+        t_sphere = _hit(ref, T.t, dw)
+        t = np.where(np.isfinite(t_sphere), t_sphere, _hit(background, T.t, dw))
+        ok = np.isfinite(t) & (t < 0.5)
+        pts = dirs[ok] * (t[ok] + rng.normal(0, 1e-5, ok.sum()))[:, None]
+        n_sp = int(speckle * len(pts))
+        xy, depth = rng.uniform(-tan, tan, (n_sp, 2)), rng.uniform(0.08, 0.4, n_sp)
+        allp = np.vstack([pts, np.column_stack([xy * depth[:, None], depth])])
+        rng.shuffle(allp)
+        out.append(Sample(s.flange, allp, id=s.id))
+    return Dataset(ds.header, out, ds.path)
+
+
 def add_pocket(ds: Dataset, depth_m: float = 0.004, width: float = 0.35, seed: int = 0) -> Dataset:
     """A plane with a pocket: the middle ``width`` share of each stripe sees a floor
     ``depth_m`` behind the plane (a second, parallel surface), points moved along their rays."""

@@ -9,7 +9,7 @@ from cellcal.errors import SolveError
 from cellcal.geometry import Pose
 from cellcal.segment import segment
 from cellcal.solver import solve
-from synthetic import add_clutter, add_pocket, make_dataset, pose_error
+from synthetic import add_background_cloud, add_clutter, add_pocket, make_dataset, pose_error
 
 SPHERE = dict(reference="sphere", n_points=60, n_poses=15, initial_error=(0.02, 15.0),
               reference_error=(0.02, 0.0))
@@ -47,6 +47,22 @@ def test_sphere_behind_speckle_and_background(share):
     assert res.rejected_share > share - 0.05
     assert np.all(within(ds, res) < 4.0)
     assert any("rejected" in w for w in res.warnings)
+
+
+@pytest.mark.parametrize("seed", [6, 8])
+def test_camera_sphere_in_front_of_a_background_plane(seed):
+    """A 3D camera: three quarters of every pose's points on a background plane and speckle.
+    Before a known radius was sampled by three points (and the refined threshold bounded), a
+    third of the poses' searches missed the sphere and grew their threshold until the whole
+    pose was an "inlier" (seed 6: 58 mm off, nothing determined)."""
+    ds = add_background_cloud(make_dataset(seed=seed, kind="cloud", reference="sphere",
+                                           n_points=100, n_poses=15, initial_error=(0.01, 5.0),
+                                           reference_error=(0.01, 0.0)), seed=seed + 50)
+    shapes = segment(ds.samples, "cloud", ds.header.reference)
+    assert all(s.found and s.sigma_m < 1e-4 for s in shapes)
+    res = solve(ds)
+    assert res.exit_code == 0 and res.rejected_share > 0.7
+    assert np.all(within(ds, res) < 4.0)
 
 
 def test_small_sphere_in_a_wide_view():
