@@ -282,7 +282,8 @@ def _floored_solve(F: np.ndarray, y: np.ndarray):
     standard error; (theta, its standard errors, inf where set) or None when ``F`` is singular
     or the sensor variance is not positive."""
     D = np.sqrt(np.abs(np.diag(F))) + 1e-300
-    Fs = F / np.outer(D, D)
+    with np.errstate(divide="ignore", invalid="ignore"):       # a zero row: None below
+        Fs = F / np.outer(D, D)
     if not np.all(np.isfinite(Fs)):
         return None
     try:

@@ -10,8 +10,9 @@ least-squares refit and a threshold from the inliers' own spread):
 * ``point``: one point per pose, nothing to segment.
 
 Clutter, background surfaces, speckle and edge spikes fall outside. A pose where the shape is
-not found (too few points agree) is reported by id and left out of the joint fit. Works with up
-to 80 % clutter per pose. The stripe circle gives the sphere centre in the sensor frame up to
+not found (too few points agree: 10 % of a stripe's points, 5 % of a camera's) is reported by id
+and left out of the joint fit. Works with up to 80 % clutter per pose for a stripe, 85 % for a
+camera (a sphere of known radius is sampled through three points). The stripe circle gives the sphere centre in the sensor frame up to
 the side of the laser plane (``centre_sensor``), which the solver uses for closed-form starts.
 """
 
@@ -23,12 +24,15 @@ import numpy as np
 
 from cellcal.stats import median
 
-N_HYPOTHESES = 600          # minimal samples per pose (99 % success at 20 % inliers for 3-point)
+N_HYPOTHESES = 3000         # minimal samples per pose at most (99 % success at 11.5 % inliers
+                            # for 3-point samples; as many as the best share found needs)
 SCORE_POINTS = 400          # points used to score hypotheses (all are classified at the end)
 FLOOR_M = 2e-5              # inlier threshold never below 20 um
 FIRST_THRESHOLD_M = 5e-4    # the RANSAC pass's threshold (before the inliers' spread is known)
 K_SIGMA = 5.0               # final threshold: this many robust sigma of the inliers
 MIN_SHARE = 0.10            # a shape with fewer than this share of the pose's points: not found
+MIN_SHARE_SURFACE = 0.05    # ... for a camera's plane or sphere patch (a surface, not a curve:
+                            # speckle and a background seldom fit one by chance)
 MAX_THRESHOLD_FIRSTS = 4    # the refined inlier threshold: at most this many RANSAC thresholds
 
 
@@ -378,7 +382,8 @@ def segment(samples, sensor_kind: str, reference, noise_floor_m: float | None = 
                                  reason=f"no {shape} found in its {n} points"))
             continue
         inl, sigma, params, dist = fit
-        if inl.sum() < max(MIN_SHARE * n, model.k + 3):
+        share = MIN_SHARE_SURFACE if model.shape in ("plane", "sphere") else MIN_SHARE
+        if inl.sum() < max(share * n, model.k + 3):
             out.append(PoseShape(i, sid, shape, False, np.zeros(n, bool), sigma, params,
                                  reason=f"the best {shape} holds only {int(inl.sum())} of its "
                                         f"{n} points"))

@@ -65,6 +65,28 @@ def test_camera_sphere_in_front_of_a_background_plane(seed):
     assert np.all(within(ds, res) < 4.0)
 
 
+def test_camera_small_sphere_in_a_wide_view_keeps_every_pose():
+    """A 50 degree view: the sphere is 15-20 % of each pose's points (some poses under 10 %),
+    the rest background plane and speckle. Every pose's sphere is found (three-point samples,
+    as many as the share needs, a surface holding 5 % of a pose's points counts) and keeps its
+    points: with four-point samples, 600 at most and 10 % asked, poses were left out."""
+    ds = add_background_cloud(make_dataset(seed=0, kind="cloud", reference="sphere",
+                                           n_points=100, n_poses=15, initial_error=(0.01, 5.0),
+                                           reference_error=(0.01, 0.0)),
+                              speckle=0.05, fov_deg=50.0, seed=50)
+    X = Pose.from_ur(ds.header.truth["sensor_pose"])
+    centre = np.array(ds.header.truth["reference"]["center"])
+    radius = ds.header.truth["reference"]["radius"]
+    shapes = segment(ds.samples, "cloud", ds.header.reference)
+    for s, shp in zip(ds.samples, shapes):
+        p = (s.flange @ X) @ np.asarray(s.points)
+        on = np.abs(np.linalg.norm(p - centre, axis=1) - radius) < 1e-4
+        assert shp.found and (shp.inliers & on).sum() >= 0.98 * on.sum()
+    res = solve(ds)
+    assert res.exit_code == 0 and not res.skipped_poses and res.rejected_share > 0.8
+    assert np.all(within(ds, res) < 4.0)
+
+
 def test_small_sphere_in_a_wide_view():
     kw = dict(SPHERE, n_points=240, radius_known=True)
     ds = make_dataset(seed=8, **kw)
