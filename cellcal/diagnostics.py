@@ -152,7 +152,7 @@ def finish_diagnostics(res, problem: Problem, batch: Batch, n_total: int, shapes
                 f"the residuals follow a straight trend {along} in {len(res.residual_patterns)} "
                 f"of {n_rows} poses, larger than the robot noise explains: the sensor model may "
                 "be wrong (a scale error or a tilt of the laser plane)")
-    _undetermined(res, dataset, batch)
+    _undetermined(res, batch)
     _disagreement(res)
 
 
@@ -161,17 +161,19 @@ SAME_POSE_M = 1e-4        # flange poses closer than this (and SAME_POSE_RAD) co
 SAME_POSE_RAD = 1e-3
 
 
-def _undetermined(res, dataset, batch: Batch) -> None:
+def _undetermined(res, batch: Batch) -> None:
     """Say so when the poses are all one, and when the data determine none of the sensor
     pose's six components (what is printed then is the first guess, moved along directions
     the data cannot tell)."""
-    flanges = [dataset.samples[i].flange for i in batch.pose_index]
-    if len(flanges) >= 2:
-        far = max(max(f.distance_to(flanges[0])[0] / SAME_POSE_M,
-                      f.distance_to(flanges[0])[1] / SAME_POSE_RAD) for f in flanges)
-        if far <= 1.0:
+    n = len(batch.A_R)
+    if n >= 2:
+        # every pose's known transform against the first (the same test for either mount)
+        moved = np.linalg.norm(batch.A_t - batch.A_t[0], axis=1).max()
+        cos = (np.einsum("ij,nij->n", batch.A_R[0], batch.A_R) - 1.0) / 2.0
+        turned = float(np.arccos(np.clip(cos.min(), -1.0, 1.0)))
+        if moved <= SAME_POSE_M and turned <= SAME_POSE_RAD:
             res.warnings.append(
-                f"all {len(flanges)} poses with points are the same flange pose (within "
+                f"all {n} poses with points are the same flange pose (within "
                 f"{SAME_POSE_M * 1e3:.1f} mm / {np.degrees(SAME_POSE_RAD):.2f} deg): a "
                 "calibration needs poses that differ in position and orientation")
     if res.converged and all(v is None for v in res.std_position + res.std_orientation):
