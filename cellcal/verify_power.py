@@ -240,7 +240,7 @@ def shift_test(cell: CellConfig, dataset: Dataset, X: Pose, reference: Reference
     noise = noise or NoiseModel.from_header(dataset.header.noise) or design_noise(cell).noise
     problem = Problem(cell.mount, cell.sensor.kind, reference.kind, False,
                       frozenset({"reference"}))
-    batch = Batch.from_samples(cell.mount, dataset.samples)
+    batch = Batch.from_samples(cell.mount, dataset.samples).for_reference(reference)
     lin = DenseLinearization(problem, batch, State(X, reference))
     keep = batch.mask.copy()
     if keep.any():

@@ -108,3 +108,27 @@ def test_cellcal_verify_prints_the_detection_limit_beside_its_verdict(tmp_path, 
     assert rc == 0
     assert "detection limit" in out and "verify detects a shift of" in out
     assert "estimated shift" in out and "PASS" in out
+
+
+def test_shift_test_on_a_pivot_uses_the_three_offset_components():
+    """A fixed point (sphere of radius 0): the test's information comes from the three
+    components of each point's offset, as the solve's; from the distance alone it missed two of
+    them and stated a detection limit of 10^150 mm."""
+    import sys
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))    # tests/: synthetic data
+    from synthetic import make_pivot
+
+    from cellcal.noise import NoiseModel
+
+    cell = load_cell(CELLS / "point-sphere.yaml")
+    noise = NoiseModel(2e-5, 1e-5, 1e-5)
+    detected = []
+    for seed in range(10):
+        ds = make_pivot(seed=seed)
+        X = Pose.from_ur(ds.header.truth["sensor_pose"])
+        ref = reference_from_dict(ds.header.truth["reference"])
+        still = verify_power.shift_test(cell, ds, X, ref, noise)
+        moved = verify_power.shift_test(cell, ds, Pose(X.R, X.t + [0.0, 2e-4, 0.0]), ref, noise)
+        assert still.limit.position_m < 1e-4 and still.limit.orientation_rad < np.radians(0.05)
+        detected.append((still.detected, moved.detected))
+    assert not any(s for s, _ in detected) and all(m for _, m in detected)
