@@ -119,8 +119,8 @@ def finish_diagnostics(res, problem: Problem, batch: Batch, n_total: int, shapes
         res.warnings.append(f"{res.rejected_share:.0%} of the points were rejected as clutter "
                             f"or outliers ({n_seg} by the per-pose shape search, {n_fit} by the "
                             "joint fit)")
-    nothing = res.converged and all(v is None for v in res.std_position + res.std_orientation)
-    if res.rejected_share > limit or (nothing and res.rejected_share > UNDETERMINED_CLUTTER):
+    if res.rejected_share > limit or (res.determines_nothing
+                                      and res.rejected_share > UNDETERMINED_CLUTTER):
         why = f"limit {limit:.0%}" if res.rejected_share > limit else \
             "and what is left determines none of the sensor pose"
         res.clutter = (f"mostly clutter: {res.rejected_share:.0%} of the points are not on the "
@@ -176,7 +176,7 @@ def _undetermined(res, batch: Batch) -> None:
                 f"all {n} poses with points are the same flange pose (within "
                 f"{SAME_POSE_M * 1e3:.1f} mm / {np.degrees(SAME_POSE_RAD):.2f} deg): a "
                 "calibration needs poses that differ in position and orientation")
-    if res.converged and all(v is None for v in res.std_position + res.std_orientation):
+    if res.determines_nothing:
         res.warnings.append("the data determine none of the sensor pose's six components: "
                             "the pose shown is the first guess's, not a result")
 

@@ -135,7 +135,7 @@ def print_result(result, mount: str, console=None) -> None:
         console.print(f"[bold red]The solve did not converge[/] ({result.message}, "
                       f"{result.iterations} iterations): no result is given.")
         return
-    if all(v is None for v in result.std_position + result.std_orientation):
+    if result.determines_nothing:
         console.print("[bold red]The data determine none of the sensor pose's six "
                       "components[/]: no pose is given (see below for what cannot be "
                       "determined).")

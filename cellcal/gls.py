@@ -50,7 +50,7 @@ def _woodbury(Z: np.ndarray, P: int, noise: NoiseModel):
 
 def normal_equations(Z: np.ndarray, P: int, noise: NoiseModel) -> NormalEquations:
     """GLS normal equations from the per-pose grams (weights already in ``Z``)."""
-    if noise.robot_position_m == 0 and noise.robot_orientation_rad == 0:
+    if noise.plain:
         # plain per-point weights: Sigma^-1 = D^-1, nothing per pose to solve
         S = Z.sum(axis=0)
         return NormalEquations(S[1:1 + P, 1:1 + P], S[1:1 + P, 0], float(S[0, 0]))
@@ -69,7 +69,7 @@ def weighted_cost(Z: np.ndarray, noise: NoiseModel, K_inv: np.ndarray | None = N
     """``r^T Sigma^-1 r`` from the grams of ``[r | G]`` (no Jacobian columns). ``K_inv``: the
     normal equations' per-pose ``K^-1`` when ``Z``'s G block and weights are theirs (a trial
     step judged under the step's covariance), which saves solving for it again."""
-    if K_inv is None or (noise.robot_position_m == 0 and noise.robot_orientation_rad == 0):
+    if K_inv is None or noise.plain:
         return normal_equations(Z, 0, noise).cost
     e = Z[:, 1:7, 0] * noise.robot_sqrt_cov
     return float(Z[:, 0, 0].sum()) - float(np.einsum("nk,nkl,nl->", e, K_inv, e))
@@ -142,7 +142,7 @@ def estimate_noise(Z1: np.ndarray, counts: np.ndarray, P: int, prior: NoiseModel
     only a common scale. ``start``: where the variance components' iteration starts (default
     ``prior``); with a robot part it asks for them after a plain fit too."""
     first = start or prior
-    if first.robot_position_m > 0 or first.robot_orientation_rad > 0:
+    if not first.plain:
         est = variance_components(Z1, counts, P, prior, start=start)
         if est is not None:
             return est
@@ -338,7 +338,7 @@ def _observable_pinv(H: np.ndarray, tol: float = 1e-9) -> np.ndarray:
 def per_pose_information_and_gradient(Z: np.ndarray, P: int, noise: NoiseModel):
     """((n, P, P), (n, P)): ``per_pose_information`` and ``per_pose_gradient`` in one solve."""
     JJ, Jr = Z[:, 1:1 + P, 1:1 + P], Z[:, 1:1 + P, 0]
-    if noise.robot_position_m == 0 and noise.robot_orientation_rad == 0:
+    if noise.plain:
         return JJ.copy(), Jr.copy()
     K, B, e = _woodbury(Z, P, noise)
     sol = np.linalg.solve(K, np.concatenate([B.transpose(0, 2, 1), e[..., None]], axis=-1))

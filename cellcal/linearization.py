@@ -39,7 +39,7 @@ class DenseLinearization:
 
     def variance(self, noise: NoiseModel) -> np.ndarray:
         """Each point's variance (n, m), m^2: the sensor's and the robot's part."""
-        if noise.robot_position_m == 0 and noise.robot_orientation_rad == 0:
+        if noise.plain:
             return np.full(self.batch.mask.shape, noise.sensor_m ** 2)
         Gs = self.C[..., 1 + self.P:] * noise.robot_sqrt_cov
         return noise.sensor_m ** 2 + (Gs * Gs).sum(axis=-1)
@@ -99,7 +99,7 @@ class AffineLinearization:
 
     def variance(self, noise: NoiseModel) -> np.ndarray:
         """As ``DenseLinearization.variance``."""
-        if noise.robot_position_m == 0 and noise.robot_orientation_rad == 0:
+        if noise.plain:
             return np.full(self.batch.mask.shape, noise.sensor_m ** 2)
         Ws = self.W[:, :, 1 + self.P:] * noise.robot_sqrt_cov          # (n,4,6)
         Q = np.matmul(Ws, Ws.transpose(0, 2, 1))                       # (n,4,4)

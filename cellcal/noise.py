@@ -33,6 +33,11 @@ class NoiseModel:
             raise ValueError("noise: sensor_m or robot_position_m must be positive")
 
     @property
+    def plain(self) -> bool:
+        """No robot part: plain per-point weights (nothing shared within a pose)."""
+        return self.robot_position_m == 0 and self.robot_orientation_rad == 0
+
+    @property
     def robot_sqrt_cov(self) -> np.ndarray:
         """``C^(1/2)`` as a (6,) diagonal: translation (m) then rotation (rad)."""
         return np.array([self.robot_position_m] * 3 + [self.robot_orientation_rad] * 3)

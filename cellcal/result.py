@@ -65,6 +65,11 @@ class SolveResult:
         return _larger(self.std_orientation, self.std_orientation_empirical)
 
     @property
+    def determines_nothing(self) -> bool:
+        """Converged, yet none of the sensor pose's six components is determined."""
+        return self.converged and all(v is None for v in self.std_position + self.std_orientation)
+
+    @property
     def exit_code(self) -> int:
         """1 not converged, 5 mostly clutter, 4 ambiguous, 3 unobservable direction, else 0."""
         if not self.converged:

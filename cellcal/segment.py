@@ -12,8 +12,9 @@ least-squares refit and a threshold from the inliers' own spread):
 Clutter, background surfaces, speckle and edge spikes fall outside. A pose where the shape is
 not found (too few points agree: 10 % of a stripe's points, 5 % of a camera's) is reported by id
 and left out of the joint fit. Works with up to 80 % clutter per pose for a stripe, 85 % for a
-camera (a sphere of known radius is sampled through three points). The stripe circle gives the sphere centre in the sensor frame up to
-the side of the laser plane (``centre_sensor``), which the solver uses for closed-form starts.
+camera (a sphere of known radius is sampled through three points). The stripe circle gives the
+sphere centre in the sensor frame up to the side of the laser plane (``centre_sensor``), which
+the solver uses for closed-form starts.
 """
 
 from __future__ import annotations
@@ -150,6 +151,7 @@ class _Model:
         # samples in heavy clutter than four points give (0.22^3 against 0.22^4)
         self.k = {"line": 2, "circle": 3, "plane": 3,
                   "sphere": 3 if (radius_known and radius) else 4}[shape]
+        self.min_share = MIN_SHARE_SURFACE if shape in ("plane", "sphere") else MIN_SHARE
 
     def coords(self, p: np.ndarray) -> np.ndarray:
         return p[:, [0, 2]] if self.shape in ("line", "circle") else p
@@ -382,8 +384,7 @@ def segment(samples, sensor_kind: str, reference, noise_floor_m: float | None = 
                                  reason=f"no {shape} found in its {n} points"))
             continue
         inl, sigma, params, dist = fit
-        share = MIN_SHARE_SURFACE if model.shape in ("plane", "sphere") else MIN_SHARE
-        if inl.sum() < max(share * n, model.k + 3):
+        if inl.sum() < max(model.min_share * n, model.k + 3):
             out.append(PoseShape(i, sid, shape, False, np.zeros(n, bool), sigma, params,
                                  reason=f"the best {shape} holds only {int(inl.sum())} of its "
                                         f"{n} points"))

@@ -61,8 +61,7 @@ def _weights(lin, batch: Batch, noise: NoiseModel, loss: str) -> np.ndarray:
     kept = getattr(lin, "_weights", None)
     if kept is not None and kept[0] is noise and kept[1] == loss:
         return kept[2]
-    widen = PLAIN_WIDEN if noise.robot_position_m == 0 and noise.robot_orientation_rad == 0 \
-        else 1.0
+    widen = PLAIN_WIDEN if noise.plain else 1.0
     if loss == "tukey":
         w = gls.tukey_weights(lin.r, lin.variance(noise), batch.mask, widen)
     else:

@@ -124,7 +124,12 @@ def run_command(args) -> int:
             signal.signal(signal.SIGINT, old_int)
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None, program: bool = False) -> int:
+    """Run one command; the exit status. ``program``: this is the ``cellcal`` process itself
+    (``entry``), which a command that holds no device and writes no file
+    (``set_defaults(quick_exit=True)``: ``solve``) ends at once: after a large solve Python's
+    teardown (freeing every array, finalising numpy and rich) takes 20-30 ms, and there is
+    nothing to finalise once stdout and stderr are flushed."""
     parser = build_parser()
     args, extra = parser.parse_known_args(argv)
     handler = getattr(args, "handler", None)
@@ -141,28 +146,19 @@ def main(argv: list[str] | None = None) -> int:
         except BrokenPipeError:
             _quiet_stdout()
             return EXIT_BROKEN_PIPE
-    if getattr(args, "quick_exit", False):
-        _QUICK_EXIT.append(code)
-    return code
-
-
-_QUICK_EXIT: list[int] = []
-
-
-def entry() -> None:
-    """The ``cellcal`` program. A command that holds no device and writes no file
-    (``set_defaults(quick_exit=True)``: ``solve``) ends without Python's teardown, which after
-    a large solve (freeing every array, finalising numpy and rich) takes 20-30 ms: there is
-    nothing to finalise once stdout and stderr are flushed."""
-    code = main()
-    if _QUICK_EXIT:
+    if program and getattr(args, "quick_exit", False):
         for stream in (sys.stdout, sys.stderr):
             try:
                 stream.flush()
             except (OSError, ValueError):
                 pass
         os._exit(code)
-    sys.exit(code)
+    return code
+
+
+def entry() -> None:
+    """The ``cellcal`` program."""
+    sys.exit(main(program=True))
 
 
 if __name__ == "__main__":

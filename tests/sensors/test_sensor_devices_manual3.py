@@ -173,18 +173,22 @@ def test_hlg1_bcc_is_checked_and_sent_when_the_request_carries_one():
     assert undefined == b"%01!01**\r"
 
 
-def test_hlg1_no_target_is_no_point_and_an_error_reply_names_its_code():
+@pytest.mark.parametrize("name, beyond_m, good_m, reply", [
+    ("panasonic-hl-g1", 0.040, 0.029, "22: execution error"),  # beyond the HL-G103's 30 +/- 5
+    ("sick-od-mini", 0.060, 0.030, "0x05: command error"),      # beyond 35 +/- 15 mm
+])
+def test_no_target_is_no_point_and_an_error_reply_names_its_code(name, beyond_m, good_m, reply):
     state = {"source": nothing}
-    p = load_profile("panasonic-hl-g1")
+    p = load_profile(name)
     with start_emulator(p, lambda: state["source"]()) as em, make_sensor(p, em.port) as s:
         assert s.read_points(1.0).shape == (0, 3)
-        state["source"] = point(0.040)  # beyond the HL-G103's 30 +/- 5 mm: the alarm value
+        state["source"] = point(beyond_m)               # the alarm value: out of range
         assert s.read_points(1.0).shape == (0, 3)
-        state["source"] = point(0.029)
+        state["source"] = point(good_m)
         em.faults.inject("error")
-        with pytest.raises(DeviceErrorReply, match="22: execution error"):
+        with pytest.raises(DeviceErrorReply, match=reply):
             s.read_points(1.0)
-        assert s.read_points(1.0)[0, 2] == pytest.approx(0.029)
+        assert s.read_points(1.0)[0, 2] == pytest.approx(good_m)
 
 
 # SICK OD Mini Pro ----------------------------------------------------------------------------
@@ -213,20 +217,6 @@ def test_od_mini_driver_and_cli_read_known_distances_either_side_of_the_centre(c
         with make_sensor(load_profile("sick-od-mini"), em.port) as s:
             state["d"] = 0.048765
             assert s.read_points(1.0)[0, 2] == pytest.approx(0.048765, abs=1e-9)
-
-
-def test_od_mini_no_target_is_no_point_and_a_nak_names_its_code():
-    state = {"source": nothing}
-    p = load_profile("sick-od-mini")
-    with start_emulator(p, lambda: state["source"]()) as em, make_sensor(p, em.port) as s:
-        assert s.read_points(1.0).shape == (0, 3)
-        state["source"] = point(0.060)  # beyond 35 +/- 15 mm
-        assert s.read_points(1.0).shape == (0, 3)
-        state["source"] = point(0.030)
-        em.faults.inject("error")
-        with pytest.raises(DeviceErrorReply, match="0x05: command error"):
-            s.read_points(1.0)
-        assert s.read_points(1.0)[0, 2] == pytest.approx(0.030)
 
 
 # the contract --------------------------------------------------------------------------------
