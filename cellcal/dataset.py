@@ -215,22 +215,24 @@ def _parse_sample(path: str, lineno: int, obj: Any) -> Sample:
 _SAMPLE_KEYS = ("flange", "points", "q", "t", "id")
 
 
-_NUMBER_BYTES = b"0123456789.-+eE \t\r\n"     # number characters and JSON whitespace
+_NUMBER_BYTES = b"0123456789.-+eE \t\r"     # number characters and JSON whitespace but newline
 
 
-def _is_n_by_3(line: bytes, n: int) -> bool:
-    """The ``points`` value in the raw ``line`` is an array of ``n`` arrays of exactly three
-    values each, none nested (its values are known to be numbers): with the number characters
-    and whitespace deleted, the text from its opening bracket reads ``[[,,],...,[,,]]``. False
-    when the key cannot be found unambiguously in the text."""
-    key = line.find(b'"points"')
-    if key < 0 or line.find(b'"points"', key + 1) >= 0:
+def structure(text: bytes) -> bytes:
+    """``text`` with the number characters and whitespace deleted: its brackets, commas and
+    strings (lines stay lines)."""
+    return text.translate(None, _NUMBER_BYTES)
+
+
+def _is_n_by_3(shape: bytes, n: int) -> bool:
+    """The ``points`` value of a line whose ``structure`` is ``shape`` is an array of ``n``
+    arrays of exactly three values each, none nested (its values are known to be numbers): from
+    its opening bracket it reads ``[[,,],...,[,,]]``. False when the key cannot be found
+    unambiguously."""
+    key = shape.find(b'"points"')
+    if key < 0 or shape.find(b'"points"', key + 1) >= 0:
         return False
-    start = line.find(b"[", key)
-    if start < 0 or line[key + 8:start].strip() != b":":
-        return False
-    return line[start:].translate(None, _NUMBER_BYTES).startswith(b"[" + b"[,,]," * (n - 1)
-                                                                   + b"[,,]]")
+    return shape.startswith(b":[" + b"[,,]," * (n - 1) + b"[,,]]", key + 8)
 
 
 def _doubles(value: Any, n: int | None) -> np.ndarray | None:
@@ -252,10 +254,10 @@ def _plain(value: Any) -> Any:
     return value
 
 
-def _quick_sample(parser, line: bytes) -> Sample | None:
-    """The sample of a well-formed line, checked on whole arrays; None to let ``_parse_sample``
-    decide (and name the line and field). Holds no simdjson value after it returns (the parser
-    is reused for the next line)."""
+def _quick_sample(parser, line, shape: bytes) -> Sample | None:
+    """The sample of a well-formed line (bytes or a memoryview; ``shape``: its ``structure``),
+    checked on whole arrays; None to let ``_parse_sample`` decide (and name the line and field).
+    Holds no simdjson value after it returns (the parser is reused for the next line)."""
     doc = parser.parse(line)
     if not isinstance(doc, simdjson.Object):
         return None
@@ -270,7 +272,7 @@ def _quick_sample(parser, line: bytes) -> Sample | None:
     if n == 0:
         points = np.zeros((0, 3))
     else:
-        if not _is_n_by_3(line, n):
+        if not _is_n_by_3(shape, n):
             return None
         points = np.frombuffer(raw.as_buffer(of_type="d"), dtype=float).reshape(n, 3)
         if not np.isfinite(points).all():
@@ -296,10 +298,12 @@ class QuickTier:
     def __init__(self):
         self._parser = simdjson.Parser()
 
-    def sample(self, line: bytes) -> Sample | None:
-        """The line's sample, or None: the exact tier says what is wrong, or accepts it."""
+    def sample(self, line, shape: bytes | None = None) -> Sample | None:
+        """The line's sample, or None: the exact tier says what is wrong, or accepts it.
+        ``shape``: the line's ``structure``, when the caller has it."""
         try:
-            return _quick_sample(self._parser, line)
+            return _quick_sample(self._parser, line, structure(bytes(line)) if shape is None
+                                 else shape)
         except (ValueError, TypeError, RuntimeError, KeyError):
             self._parser = simdjson.Parser()
             return None
@@ -318,6 +322,22 @@ def _loads(path: str, lineno: int, text: str) -> Any:
     return json.loads(text, parse_constant=no_constants)
 
 
+def _lines(raw: bytes) -> list[tuple[int, memoryview, bytes]]:
+    """(1-based number, text, structure) of each line of ``raw`` that is not blank: the text a
+    view into ``raw`` (no copy), the structures from one pass over the whole file."""
+    view = memoryview(raw)
+    out = []
+    start = 0
+    for i, shape in enumerate(structure(raw).split(b"\n")):
+        end = raw.find(b"\n", start)
+        end = len(raw) if end < 0 else end
+        # blank: whitespace only (a line of numbers has an empty structure too)
+        if shape.strip() or raw[start:end].strip():
+            out.append((i + 1, view[start:end], shape))
+        start = end + 1
+    return out
+
+
 def read_dataset(path: str | Path) -> Dataset:
     """Read and check a dataset file. Raises ``DatasetError`` (file, line, field)."""
     path = str(path)
@@ -328,16 +348,15 @@ def read_dataset(path: str | Path) -> Dataset:
         raise DatasetError(path, None, None, "no such file") from None
     except OSError as e:
         raise DatasetError(path, None, None, f"cannot read: {e.strerror}") from None
-    lines = raw.split(b"\n")
     ends_with_newline = raw.endswith(b"\n")
-    numbered = [(i + 1, s) for i, s in enumerate(lines) if s.strip()]
+    numbered = _lines(raw)
     if not numbered:
         raise DatasetError(path, 1, None, "empty file: no header")
-    first_no, first = numbered[0]
+    first_no, first, _ = numbered[0]
     if first_no != 1:
         raise DatasetError(path, 1, None, "line 1 must be the header")
     try:
-        header_obj = _loads(path, 1, _text(path, 1, first))
+        header_obj = _loads(path, 1, _text(path, 1, bytes(first)))
     except json.JSONDecodeError as e:
         raise DatasetError(path, 1, None, f"not JSON ({e.msg}): not a cellcal dataset") from None
     header = _parse_header(path, header_obj)
@@ -345,13 +364,13 @@ def read_dataset(path: str | Path) -> Dataset:
     warnings: list[str] = []
     last_no = numbered[-1][0]
     quick_tier = QuickTier()
-    for lineno, s in numbered[1:]:
-        quick = quick_tier.sample(s)
+    for lineno, s, shape in numbered[1:]:
+        quick = quick_tier.sample(s, shape)
         if quick is not None:
             samples.append(quick)
             continue
         try:
-            obj = _loads(path, lineno, _text(path, lineno, s))
+            obj = _loads(path, lineno, _text(path, lineno, bytes(s)))
         except json.JSONDecodeError as e:
             if lineno == last_no and not ends_with_newline:
                 warnings.append(f"{path}, line {lineno}: cut off mid-write ({e.msg}); skipped")

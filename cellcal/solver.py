@@ -309,12 +309,12 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
         raise SolveError(f"unknown weights '{weights}' (auto, model or plain)")
     header = dataset.header
     problem = Problem.from_header(header)
-    batch_all = Batch.from_samples(header.mount, dataset.samples)
-    if batch_all.n_points == 0:
+    n_measured = sum(len(s.points) for s in dataset.samples)
+    if n_measured == 0:
         raise SolveError(f"{dataset.path}: no sample has any point: nothing to solve")
     if method == "roebrock2006":
-        return solve_roebrock(dataset, problem, batch_all)
-    batch_all = batch_all.for_reference(header.reference)
+        return solve_roebrock(dataset, problem, Batch.from_samples(header.mount,
+                                                                   dataset.samples))
     stated = NoiseModel.from_header(header.noise)
     fixed = noise is not None
     prior = noise or stated or NoiseModel()
@@ -325,7 +325,7 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
         samples, shapes = _segmented(dataset, problem, prior.sensor_m if (stated or fixed)
                                      else None)
     batch = Batch.from_samples(header.mount, samples).for_reference(header.reference)
-    n_total = batch_all.n_points
+    n_total = n_measured * batch.per_point           # residuals of every measured point
     skipped = [s for s in (shapes or []) if not s.found]
     if batch.n_points == 0 or len(batch.A_R) == 0:
         raise ClutterError(f"{dataset.path}: mostly clutter: no pose shows the expected "
