@@ -178,7 +178,8 @@ def _undetermined(res, batch: Batch) -> None:
                 "calibration needs poses that differ in position and orientation")
     if res.determines_nothing:
         res.warnings.append("the data determine none of the sensor pose's six components: "
-                            "the pose shown is the first guess's, not a result")
+                            "the pose and the reference given are the first guess's, not a "
+                            "result")
 
 
 def _disagreement(res) -> None:

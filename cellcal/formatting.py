@@ -172,7 +172,9 @@ def _print_std(result, console) -> None:
 
 def _print_reference_and_fit(result, console) -> None:
     ref = result.reference
-    if ref.kind == "plane":
+    if result.determines_nothing:
+        pass                    # the first guess's reference: nothing the data determined
+    elif ref.kind == "plane":
         console.print(f"Reference plane: normal [{', '.join(f'{v:.6f}' for v in ref.normal)}], "
                       f"offset {ref.offset * 1e3:.4f} mm")
     else:

@@ -25,7 +25,7 @@ import numpy as np
 
 from cellcal import frames
 from cellcal.dataset import Header, Sample
-from cellcal.geometry import Pose, so3_exp
+from cellcal.geometry import Pose, so3_exp, so3_log
 from cellcal.references import Plane, Reference, Sphere
 
 
@@ -110,6 +110,26 @@ def retract(problem: Problem, state: State, dx_all: np.ndarray) -> State:
         ref = Sphere(ref.center + d[:3], max(radius, 1e-9) if problem.radius_free else radius,
                      ref.radius_known)
     return State(X, ref)
+
+
+def local_coordinates(problem: Problem, state: State, target: State) -> np.ndarray:
+    """The step over ``all_names`` that ``retract`` takes from ``state`` to ``target`` (a plane's
+    tilt: the rotation of ``state``'s normal onto ``target``'s, in its tangent basis)."""
+    dx = np.zeros(len(problem.all_names))
+    dx[:3] = target.X.t - state.X.t
+    dx[3:6] = so3_log(state.X.R.T @ target.X.R)
+    ref, goal = state.reference, target.reference
+    if isinstance(ref, Plane) and isinstance(goal, Plane):
+        b1, b2 = tangent_basis(ref.normal)
+        axis = cross3(ref.normal, goal.normal)
+        s = float(np.sqrt(axis @ axis))
+        w = axis * (np.arctan2(s, float(ref.normal @ goal.normal)) / s) if s > 1e-15 else axis
+        dx[6:9] = w @ b1, w @ b2, goal.offset - ref.offset
+    elif isinstance(ref, Sphere) and isinstance(goal, Sphere):
+        dx[6:9] = goal.center - ref.center
+        if problem.radius_free:
+            dx[9] = goal.radius - ref.radius
+    return dx
 
 
 @dataclass

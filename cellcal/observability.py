@@ -129,13 +129,15 @@ def _complement(N: np.ndarray, P: int) -> np.ndarray:
 
 
 def analyse(H: np.ndarray, problem: Problem, lengths: np.ndarray | None = None,
-            std_limit_m: float | None = None, held_prior_m: float | None = None) -> Observability:
+            std_limit_m: float | None = None,
+            guess_std: np.ndarray | None = None) -> Observability:
     """``lengths``: metres per unit of each freed parameter (rotations compared with
     translations through them); 1 where not given. ``std_limit_m``: a direction whose one-sigma
-    exceeds this (in metre-equivalent units) counts as undetermined too. ``held_prior_m``: the
-    one-sigma (metre-equivalent) of the first guess along such a weak, held direction; the
-    components that lean on it get its effect added to their covariance (a held direction is
-    not known exactly, and its neighbours' one-sigma must say so)."""
+    exceeds this (in metre-equivalent units) counts as undetermined too. ``guess_std``: the first guess's one-sigma
+    per freed parameter (m, rad). A held direction (unobservable, or weak) stays where the first
+    guess put it: its spread, and what the other parameters do with it, is added to their
+    covariance (a held direction is not known exactly, and its neighbours' one-sigma must say
+    so); a parameter with a large share of it has no one-sigma at all."""
     free = problem.free
     P = len(free)
     L = np.ones(P) if lengths is None else np.asarray(lengths, dtype=float)
@@ -155,7 +157,8 @@ def analyse(H: np.ndarray, problem: Problem, lengths: np.ndarray | None = None,
     Ne = np.array(null).T if null else np.zeros((P, 0))
     B = _complement(Ne, P)
     if null:
-        Ce = B @ np.linalg.pinv(B.T @ He @ B, hermitian=True) @ B.T
+        A_inv = np.linalg.pinv(B.T @ He @ B, hermitian=True)
+        Ce = B @ A_inv @ B.T
     else:                               # all determined: the inverse from the eigenpairs above
         SV = S[:, None] * V
         Ce = (SV / lam) @ SV.T
@@ -167,10 +170,13 @@ def analyse(H: np.ndarray, problem: Problem, lengths: np.ndarray | None = None,
             B = _complement(Ne, P)
             A_inv = np.linalg.pinv(B.T @ He @ B, hermitian=True)
             Ce = B @ A_inv @ B.T
-            if held_prior_m is not None:
-                # the rest moves with a held weak direction w by -B A^-1 B^T He w
-                Kw = -B @ A_inv @ (B.T @ He @ weak)
-                Ce = Ce + held_prior_m ** 2 * Kw @ Kw.T
+    if guess_std is not None and Ne.shape[1]:
+        # a held direction n stays where the first guess put it, off by a along it; the
+        # rest answers with -B A^-1 B^T He n a (nothing for an exact null direction)
+        D = Ne - B @ A_inv @ (B.T @ He @ Ne) if B.shape[1] else Ne
+        Np = np.linalg.pinv(Ne)
+        G = Np * (np.asarray(guess_std, dtype=float) * L)          # metre-equivalent
+        Ce = Ce + D @ (G @ G.T) @ D.T
     cov = Ce / np.outer(L, L)
     share = (_complement(B, P) ** 2).sum(axis=1) if Ne.shape[1] else np.zeros(P)
     std = [None if share[k] > SHARE_TOL else float(np.sqrt(max(cov[k, k], 0.0)))

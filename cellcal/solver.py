@@ -19,7 +19,8 @@ from cellcal.dataset import Dataset, Sample
 from cellcal.errors import SolveError
 from cellcal.geometry import Pose, so3_exp
 from cellcal.linearization import linearize
-from cellcal.model import Batch, Problem, State, points_in_reference_frame, residuals, retract
+from cellcal.model import (Batch, Problem, State, local_coordinates,
+                           points_in_reference_frame, residuals, retract)
 from cellcal.noise import NoiseModel
 from cellcal.observability import STD_LIMIT_M, Observability, analyse
 from cellcal.result import SolveResult
@@ -91,16 +92,17 @@ def _reestimate(problem, batch, lin, noise: NoiseModel,
 
 def _lm(problem: Problem, batch: Batch, state: State, noise: NoiseModel, estimate: bool,
         max_iter: int = 60, step_tol: float = 0.05, switch_tol: float = 0.2,
-        loss0: str = "huber", stall_rel: float = 0.0):
+        loss0: str = "huber", stall_rel: float = 0.0, hold: Observability | None = None):
     """Levenberg-Marquardt with IRLS weights re-computed every iteration: Huber weights until
     the step falls below ``switch_tol`` one-sigma, then Tukey's (which reject gross outliers),
     converged when the step falls below ``step_tol`` one-sigma. Noise is re-estimated at the
-    switch when ``estimate``. Returns (state, noise, history, iterations, converged, the
+    switch when ``estimate``. ``hold``: the directions held still (default: judged here).
+    Returns (state, noise, history, iterations, converged, the
     linearisation at state)."""
     free = problem.free
     P = problem.n_params
     lengths = characteristic_lengths(problem, batch, state)
-    obs = None
+    obs = hold
     lam = 1e-4
     loss = loss0
     history: list[float] = []
@@ -154,13 +156,14 @@ def _lm(problem: Problem, batch: Batch, state: State, noise: NoiseModel, estimat
 
 
 def _fit(problem, batch, state, noise, estimate, max_iter=60, loss0="huber",
-         search: bool = False, stall: bool | None = None) -> LocalFit:
+         search: bool = False, stall: bool | None = None,
+         hold: Observability | None = None) -> LocalFit:
     """A local solve from ``state``, then the final noise estimate and covariance.
     ``loss0="tukey"`` skips the Huber stage (a start already at a minimum); ``search``: a
     start being compared with others (looser convergence, and ``stall``: a crawl stops it)."""
     state, noise, history, iterations, conv, lin = _lm(
         problem, batch, state, noise, estimate, max_iter, step_tol=0.5 if search else 0.05,
-        loss0=loss0, stall_rel=1e-3 if (search if stall is None else stall) else 0.0)
+        loss0=loss0, stall_rel=1e-3 if (search if stall is None else stall) else 0.0, hold=hold)
     if estimate:
         noise = _reestimate(problem, batch, lin, noise)
     w = _weights(lin, batch, noise, "tukey")
@@ -168,8 +171,50 @@ def _fit(problem, batch, state, noise, estimate, max_iter=60, loss0="huber",
     ne = gls.normal_equations(lin.grams(gls.dinv(batch.mask, hard, noise)), problem.n_params,
                               noise)
     obs = analyse(ne.H, problem, characteristic_lengths(problem, batch, state), STD_LIMIT_M,
-                  held_prior_m=STD_LIMIT_M)
+                  guess_std=first_guess_std(problem))
     return LocalFit(state, w, noise, obs, ne.cost, iterations, conv, history, lin)
+
+
+def _held_at_first_guess(problem: Problem, batch: Batch, fit: LocalFit,
+                         state0: State) -> LocalFit:
+    """``fit`` moved back along the directions it holds (unobservable or weak) to where the first
+    guess ``state0`` puts them, the rest polished with them held: a held direction is the first
+    guess's, whatever start or noise-fitting step moved it."""
+    N = fit.obs.null_space                                          # (P, k), physical units
+    if not N.shape[1]:
+        return fit
+    L = characteristic_lengths(problem, batch, fit.state)
+    delta = local_coordinates(problem, fit.state, state0)[problem.free]
+    a = np.linalg.lstsq(N * L[:, None], delta * L, rcond=None)[0]  # metre-equivalent metric
+    step = N @ a
+    if float(np.linalg.norm(step * L)) < 1e-7:
+        return fit
+    dx_all = np.zeros(len(problem.all_names))
+    dx_all[problem.free] = step
+    held = _fit(problem, batch, retract(problem, fit.state, dx_all), fit.noise, False,
+                max_iter=8, loss0="tukey", hold=fit.obs)
+    # held directions are straight lines of a curved model: far along them it may fit no
+    # longer (it may fit a little worse: a weak direction had fitted noise)
+    (rms_h, n_h), (rms_f, n_f) = _inlier_rms(held, batch), _inlier_rms(fit, batch)
+    return fit if n_h < HOLD_INLIERS * n_f or rms_h > HOLD_RMS * rms_f else held
+
+
+def _inlier_rms(fit: LocalFit, batch: Batch) -> tuple[float, int]:
+    """(rms of the inliers m, their number)."""
+    inl = fit.weights > 0.5
+    r = residuals(batch, fit.state)
+    return (float(np.sqrt(np.mean(r[inl] ** 2))) if inl.any() else np.inf), int(inl.sum())
+
+
+def first_guess_std(problem: Problem) -> np.ndarray:
+    """The one-sigma of a first guess per freed parameter: ``GUESS_M`` for lengths,
+    ``GUESS_RAD`` for rotations and a plane's tilts (a drawing's tool frame, as the paper's
+    method converges from)."""
+    angle = np.zeros(len(problem.all_names), dtype=bool)
+    angle[3:6] = True
+    if problem.reference_kind == "plane":
+        angle[6:8] = True
+    return np.where(angle, GUESS_RAD, GUESS_M)[problem.free]
 
 
 def characteristic_lengths(problem: Problem, batch: Batch, state: State) -> np.ndarray:
@@ -198,11 +243,16 @@ def plausible(fit: LocalFit, batch: Batch, expected: NoiseModel,
     r = residuals(batch, fit.state)
     rms = float(np.sqrt(np.mean(r[inl] ** 2))) if inl.any() else np.inf
     scale = max(np.hypot(expected.sensor_m, expected.robot_position_m), shape_sigma_m)
-    return frac >= 0.8 and rms <= 20 * scale + 2e-4
+    return frac >= 0.8 and rms <= PLAUSIBLE_RMS * scale + 2e-4
 
 
+PLAUSIBLE_RMS = 10.0      # a local fit whose inliers' rms is within this many expected noises
 AMBIGUITY_RATIO = 1.25    # a distinct solution whose robust score is within this factor
 CLUTTER_LIMIT = 0.85      # more than this share of all points rejected: exit 5, mostly clutter
+HOLD_INLIERS = 0.9        # a fit moved back along its held directions keeps this share of its
+HOLD_RMS = 1.5            # inliers, and their rms grows at most this much
+GUESS_M = 0.010           # a first guess's one-sigma along what the data leave to it ...
+GUESS_RAD = np.radians(5.0)   # ... (the paper's method converges from 10 mm / 5 degrees)
 START_POINTS = 150        # points per pose used while comparing starts ...
 START_TOTAL = 30000       # ... and choosing the weights, at most this many in all (>= 20 a pose)
 SEARCH_POINTS = 50        # points per pose while several starts are compared
@@ -381,7 +431,7 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
             fits["model"] = _fit(problem, sub, plain.state, start_noise, True, max_iter=40,
                                  loss0="tukey")
     res = refine_and_judge(problem, batch, sub, dataset, fits, weights, empirical, stated,
-                           used_global)
+                           used_global, state0)
     _hold_pure_rotations(res, state0)
     res.starts = [{"start": c.label, "score": c.score, "converged": bool(c.fit.converged)}
                   for c in cands]
@@ -389,6 +439,8 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
     _ambiguity(res, best, cands, problem, anchor=anchor.state,
                refine=lambda st: _fit(problem, sub, st, anchor.noise, False,
                                       loss0="tukey").state)
+    if res.determines_nothing:
+        res.sensor_pose, res.reference = state0.X, state0.reference
     finish_diagnostics(res, problem, batch, n_total, shapes, dataset, CLUTTER_LIMIT)
     return res
 
@@ -397,17 +449,24 @@ def _hold_pure_rotations(res: SolveResult, state0: State) -> None:
     """An unobservable direction that is a pure rotation about one of the sensor's axes (the
     beam of a point sensor) stays where the first guess put it: a search over orientations
     may have turned it anywhere, and the data cannot tell."""
-    for d in res.unobservable:
+    res.sensor_pose = _turned_like(res.sensor_pose, state0.X, res.unobservable)
+
+
+def _turned_like(X: Pose, like: Pose, unobservable: list) -> Pose:
+    """``X`` turned about each sensor axis along which ``unobservable`` holds a pure rotation,
+    to ``like``'s angle about it (the same solution, as the data see it)."""
+    for d in unobservable:
         o = np.abs(np.asarray(d.orientation))
         if np.linalg.norm(d.position) > 1e-6 or o.max() < 1 - 1e-6:
             continue
         k = int(np.argmax(o))
         i, j = (k + 1) % 3, (k + 2) % 3
-        Q = res.sensor_pose.R.T @ state0.X.R
+        Q = X.R.T @ like.R
         phi = np.arctan2(Q[j, i] - Q[i, j], Q[i, i] + Q[j, j])
         axis = np.zeros(3)
         axis[k] = phi
-        res.sensor_pose = Pose(res.sensor_pose.R @ so3_exp(axis), res.sensor_pose.t)
+        X = Pose(X.R @ so3_exp(axis), X.t)
+    return X
 
 
 def _ambiguity(res: SolveResult, best: Candidate, cands: list, problem: Problem,
@@ -425,7 +484,8 @@ def _ambiguity(res: SolveResult, best: Candidate, cands: list, problem: Problem,
     lim_r = max(3 * float(np.linalg.norm(so)) if so else 0.0, np.radians(0.5))
 
     def distinct(X: Pose, Y: Pose) -> bool:
-        dp, dr = X.distance_to(Y)
+        """Apart by more than the limits, once turned alike about what the data cannot see."""
+        dp, dr = _turned_like(X, Y, res.unobservable).distance_to(Y)
         return dp > lim_p or dr > lim_r
 
     rivals = []
@@ -443,6 +503,7 @@ def _ambiguity(res: SolveResult, best: Candidate, cands: list, problem: Problem,
     if not rivals:
         return
     rival, st = min(rivals, key=lambda cs: cs[0].score)
+    st = State(_turned_like(st.X, res.sensor_pose, res.unobservable), st.reference)
     res.alternatives = [{"sensor_pose": [float(v) for v in st.X.as_ur()],
                          "reference": st.reference.to_dict(),
                          "score": rival.score, "start": rival.label}]
@@ -500,7 +561,8 @@ def _jackknife_of(problem, batch, f: LocalFit, inliers: np.ndarray | None = None
 
 
 def refine_and_judge(problem, batch, sub, dataset, fits: dict, weights: str, empirical: bool,
-                     stated: NoiseModel | None, used_global: bool) -> SolveResult:
+                     stated: NoiseModel | None, used_global: bool,
+                     state0: State | None = None) -> SolveResult:
     """Choose the weights by leave-one-pose-out prediction (``fits``: ``plain`` and ``model``
     local fits on the subsample ``sub``, or one ``given``), polish the chosen one on all points
     of ``batch``, add the jackknife one-sigma and the check of the header's noise against the
@@ -525,9 +587,14 @@ def refine_and_judge(problem, batch, sub, dataset, fits: dict, weights: str, emp
     paired = _paired_difference(jks.get("model"), jks.get("plain"))
     judged = dict(jks)                  # the figures the choice was made on (the subsample)
     fit = fits[chosen]
+    polished = fit
     if sub is not batch:
         # the noise judged on the subsample is kept: what was chosen is what is polished
-        fit = _fit(problem, batch, fit.state, fit.noise, False, max_iter=8, loss0="tukey")
+        polished = _fit(problem, batch, fit.state, fit.noise, False, max_iter=8, loss0="tukey")
+    if state0 is not None:
+        polished = _held_at_first_guess(problem, batch, polished, state0)
+    if polished is not fit:
+        fit = polished
         if empirical:
             jks[chosen] = _jackknife_of(problem, batch, fit)
     model_noise = fits["model"].noise if "model" in fits else fit.noise

@@ -1,0 +1,82 @@
+"""Held directions stay where the first guess put them, their neighbours' one-sigma says so,
+a turn about an unobservable beam is no second solution, and a result that determines
+nothing gives the first guess (issue 10, item 7; found by an outside audit)."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cellcal.dataset import read_dataset
+from cellcal.geometry import Pose
+from cellcal.model import Problem, State, local_coordinates, retract
+from cellcal.noise import NoiseModel
+from cellcal.references import Plane, Sphere
+from cellcal.solver import solve
+from synthetic import make_dataset, pose_error
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.mark.parametrize("reference", ["plane", "sphere"])
+def test_local_coordinates_invert_retract(reference):
+    rng = np.random.default_rng(5)
+    problem = Problem("flange", "stripe", reference, radius_free=reference == "sphere")
+    for _ in range(20):
+        X = Pose.from_ur(np.r_[rng.normal(0, 0.1, 3), rng.normal(0, 1.0, 3)])
+        ref = Plane(rng.normal(size=3), 0.3) if reference == "plane" else \
+            Sphere(rng.normal(0, 0.2, 3), 0.04, False)
+        if reference == "plane":
+            ref = Plane(ref.normal / np.linalg.norm(ref.normal), 0.3)
+        state = State(X, ref)
+        tail = np.r_[rng.normal(0, 0.2, 2), rng.normal(0, 0.01, 1)] if reference == "plane" \
+            else rng.normal(0, 0.01, 4)                  # tilts and offset; centre and radius
+        dx = np.r_[rng.normal(0, 0.01, 3), rng.normal(0, 0.3, 3), tail]
+        target = retract(problem, state, dx)
+        back = local_coordinates(problem, state, target)
+        again = retract(problem, state, back)
+        dp, dr = again.X.distance_to(target.X)
+        assert dp < 1e-12 and dr < 1e-9
+        if reference == "plane":
+            assert np.allclose(again.reference.normal, target.reference.normal, atol=1e-9)
+            assert abs(again.reference.offset - target.reference.offset) < 1e-12
+        else:
+            assert np.allclose(again.reference.center, target.reference.center, atol=1e-12)
+            assert abs(again.reference.radius - target.reference.radius) < 1e-12
+
+
+def test_held_translations_stay_at_an_exact_first_guess():
+    """A camera translated only (one flange orientation, 0.01 deg of robot orientation noise):
+    the sensor position is held, so from the exact first guess it stays there (it drifted
+    12-91 mm as the fit chased the orientation noise), and no rotation is off by more than
+    three of its one-sigma."""
+    for seed in range(300, 305):
+        ds = make_dataset(kind="cloud", seed=seed, n_poses=20, n_points=100,
+                          initial_error=(0.0, 0.0), fixed_orientation=True,
+                          noise=NoiseModel(2e-5, 3e-5, np.radians(0.01)))
+        res = solve(ds)
+        assert res.exit_code == 3 and res.std_position_larger == [None] * 3
+        assert np.linalg.norm(res.sensor_pose.t - ds.header.initial.t) < 1e-3, seed
+        _, _, e = pose_error(ds, res.sensor_pose)
+        s = np.array(res.std_orientation_larger, dtype=float)
+        assert np.isfinite(s).any() and np.nanmax(np.abs(e[3:] / s)) < 3.0, seed
+
+
+def test_a_turn_about_the_beam_is_no_second_solution():
+    """A point sensor on a sphere with the orientation search: two starts that differ by half a
+    turn about the (unobservable) beam are one solution, not exit 4."""
+    ds = read_dataset(ROOT / "config" / "datasets" / "point-sphere.jsonl")
+    res = solve(ds, global_start=True)
+    assert not res.ambiguous and res.exit_code == 3
+    assert "beam" in " ".join(d.text for d in res.unobservable)
+
+
+def test_a_result_that_determines_nothing_is_the_first_guess():
+    ds = make_dataset(seed=3, reference="sphere", n_points=60, n_poses=12)
+    first = ds.samples[0]
+    ds.samples = [type(first)(first.flange, first.points, id=i) for i in range(12)]
+    res = solve(ds)
+    assert res.determines_nothing
+    dp, dr = res.sensor_pose.distance_to(ds.header.initial)
+    assert dp == 0.0 and dr == 0.0
+    assert np.allclose(res.reference.center, ds.header.reference.center)
