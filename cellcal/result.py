@@ -46,6 +46,7 @@ class SolveResult:
     silent_poses: list = field(default_factory=list)      # ids of poses left with no inlier
     residual_patterns: list = field(default_factory=list)  # [{"id", "trend_share", ...}]
     sensor_distortions: list = field(default_factory=list)  # [{"name", "amplitude", ...}]
+    radius_check: dict | None = None   # {"stated_m", "fitted_m", "std_m", "rms_m", ...}
     noise_check: dict | None = None
     prediction_error: dict | None = None
     weights: str = "model"
@@ -106,6 +107,7 @@ class SolveResult:
             "silent_poses": self.silent_poses,
             "residual_patterns": self.residual_patterns,
             "sensor_distortions": self.sensor_distortions,
+            "radius_check": self.radius_check,
             "warnings": list(self.warnings),
             "ambiguous": self.ambiguous or None,
             "alternatives": self.alternatives,

@@ -22,6 +22,7 @@ from cellcal.linearization import linearize
 from cellcal.model import (Batch, Problem, State, local_coordinates,
                            points_in_reference_frame, residuals, retract)
 from cellcal.noise import NoiseModel
+from cellcal.references import Sphere
 from cellcal.observability import STD_LIMIT_M, Observability, analyse
 from cellcal.result import SolveResult
 from cellcal.roebrock import solve_roebrock
@@ -249,6 +250,8 @@ def plausible(fit: LocalFit, batch: Batch, expected: NoiseModel,
 PLAUSIBLE_RMS = 10.0      # a local fit whose inliers' rms is within this many expected noises
 AMBIGUITY_RATIO = 1.25    # a distinct solution whose robust score is within this factor
 CLUTTER_LIMIT = 0.85      # more than this share of all points rejected: exit 5, mostly clutter
+RADIUS_SIGMAS = 5.0       # a stated radius is named wrong when the fitted one is this many
+RADIUS_RMS = 0.8          # one-sigma away and fits with at most this share of the rms
 HOLD_INLIERS = 0.9        # a fit moved back along its held directions keeps this share of its
 HOLD_RMS = 1.5            # inliers, and their rms grows at most this much
 GUESS_M = 0.010           # a first guess's one-sigma along what the data leave to it ...
@@ -441,8 +444,39 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
                                       loss0="tukey").state)
     if res.determines_nothing:
         res.sensor_pose, res.reference = state0.X, state0.reference
+    else:
+        _check_radius(res, problem, sub, anchor.noise)
     finish_diagnostics(res, problem, batch, n_total, shapes, dataset, CLUTTER_LIMIT)
     return res
+
+
+def _check_radius(res: SolveResult, problem: Problem, batch: Batch, noise: NoiseModel) -> None:
+    """A sphere of stated radius refitted with its radius free (from the result, on ``batch``):
+    a radius that differs by more than ``RADIUS_SIGMAS`` of its one-sigma and 0.2 %, and fits
+    the points markedly better, is named (a wrong radius biases the sensor pose, and the
+    residuals would otherwise be blamed on the sensor)."""
+    ref = res.reference
+    if not isinstance(ref, Sphere) or problem.radius_free or ref.radius <= 0:
+        return
+    free = Problem(problem.mount, problem.sensor_kind, "sphere", True, problem.hold)
+    start = State(res.sensor_pose, Sphere(ref.center, ref.radius, False))
+    stated = _fit(problem, batch, State(res.sensor_pose, ref), noise, False, max_iter=1,
+                  loss0="tukey")
+    fit = _fit(free, batch, start, noise, False, max_iter=15, loss0="tukey")
+    k = list(free.free).index(len(free.all_names) - 1)
+    sd = fit.obs.std[k]
+    (rms_s, _), (rms_f, n_f) = _inlier_rms(stated, batch), _inlier_rms(fit, batch)
+    fitted = fit.state.reference.radius
+    res.radius_check = {"stated_m": ref.radius, "fitted_m": fitted, "std_m": sd,
+                        "rms_stated_m": rms_s, "rms_fitted_m": rms_f}
+    if sd is None or not fit.converged or abs(fitted - ref.radius) <= max(
+            RADIUS_SIGMAS * sd, 0.002 * ref.radius) or rms_f > RADIUS_RMS * rms_s:
+        return
+    res.warnings.append(
+        f"the sphere's radius looks wrong: the points fit a radius of {fitted * 1e3:.3f} mm "
+        f"(one-sigma {sd * 1e3:.3f} mm), not the stated {ref.radius * 1e3:.3f} mm, with an rms "
+        f"of {rms_f * 1e3:.4f} mm against {rms_s * 1e3:.4f} mm; a wrong radius moves the "
+        "sensor pose: check the reference's radius (or set radius_known: false)")
 
 
 def _hold_pure_rotations(res: SolveResult, state0: State) -> None:

@@ -80,3 +80,20 @@ def test_a_result_that_determines_nothing_is_the_first_guess():
     dp, dr = res.sensor_pose.distance_to(ds.header.initial)
     assert dp == 0.0 and dr == 0.0
     assert np.allclose(res.reference.center, ds.header.reference.center)
+
+
+@pytest.mark.parametrize("factor", [1.08, 0.92])
+def test_a_wrong_sphere_radius_is_named(factor):
+    """A 3D camera on a sphere whose stated radius is 8 % off: the warning names the radius
+    the points fit (near the true one), not the sensor; the right radius raises nothing."""
+    ds = make_dataset(kind="cloud", reference="sphere", n_points=100, n_poses=15, seed=7)
+    right = solve(ds)
+    assert not any("radius looks wrong" in w for w in right.warnings)
+    true_r = ds.header.reference.radius
+    ref = ds.header.reference
+    ds.header.reference = Sphere(ref.center, true_r * factor, True)
+    res = solve(ds)
+    named = [w for w in res.warnings if "radius looks wrong" in w]
+    assert len(named) == 1
+    assert abs(res.radius_check["fitted_m"] - true_r) < 0.01 * true_r
+    assert res.radius_check["stated_m"] == pytest.approx(true_r * factor)
