@@ -252,6 +252,8 @@ AMBIGUITY_RATIO = 1.25    # a distinct solution whose robust score is within thi
 CLUTTER_LIMIT = 0.85      # more than this share of all points rejected: exit 5, mostly clutter
 RADIUS_SIGMAS = 5.0       # a stated radius is named wrong when the fitted one is this many
 RADIUS_RMS = 0.8          # one-sigma away and fits with at most this share of the rms
+SUBSET_SHARE = 0.7        # a point sensor's implausible fit: fits on this share of the poses,
+SUBSET_TRIES = 20         # this many random subsets
 HOLD_INLIERS = 0.9        # a fit moved back along its held directions keeps this share of its
 HOLD_RMS = 1.5            # inliers, and their rms grows at most this much
 GUESS_M = 0.010           # a first guess's one-sigma along what the data leave to it ...
@@ -318,9 +320,30 @@ def _starts(problem: Problem, batch: Batch, state0: State, shapes, header) -> li
     return out
 
 
+def _pose_subset_candidates(problem: Problem, batch: Batch, state0: State,
+                            noise: NoiseModel) -> list[Candidate]:
+    """Fits from the first guess on random ``SUBSET_SHARE`` of the poses, each carried to all
+    poses under the subset's noise: with one point a pose, a few wild readings pull a robust
+    fit of all poses away (there is no pose shape to reject them by), a subset without them
+    does not."""
+    rows = len(batch.A_R)
+    if rows < 8:
+        return []
+    rng = np.random.default_rng(0)
+    size = max(int(round(SUBSET_SHARE * rows)), 6)
+    out = []
+    for _ in range(SUBSET_TRIES):
+        idx = np.sort(rng.choice(rows, size=size, replace=False))
+        part = _fit(problem, batch.subset(idx), state0, noise, True, 30, search=True)
+        out.append(Candidate("pose subset", _fit(problem, batch, part.state, part.noise, False,
+                                                 15, loss0="tukey")))
+    return out
+
+
 def _score_all(cands: list[Candidate], batch: Batch) -> None:
     """A common truncated-quadratic score (m): each candidate's residuals clipped at four
-    times the best candidate's inlier rms, so all are judged on one scale."""
+    times the best inlier rms among the candidates that keep at least half the points, so
+    all are judged on one scale (a fit of a few points alone can fit them exactly)."""
     base = min(_robust_score(c.fit, batch) for c in cands)
     inl_rms = []
     for c in cands:
@@ -329,7 +352,7 @@ def _score_all(cands: list[Candidate], batch: Batch) -> None:
     best_rms = np.inf
     for c, r in zip(cands, inl_rms):
         w = c.fit.weights[batch.mask] > 0.5
-        if w.any():
+        if w.any() and w.sum() >= 0.5 * w.size:
             best_rms = min(best_rms, float(np.sqrt(np.mean(r[w] ** 2))))
     clip = 4 * (best_rms if np.isfinite(best_rms) else base)
     for c, r in zip(cands, inl_rms):
@@ -410,9 +433,11 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
         for st in global_candidates(problem, look, state0):
             cands.append(Candidate("orientation search", _fit(problem, look, st, search,
                                                               estimate, 30, search=True)))
+        if problem.sensor_kind == "point":
+            cands += _pose_subset_candidates(problem, look, state0, search)
         _score_all(cands, look)
         best = min(cands, key=lambda c: c.score)
-        used_global = best.label == "orientation search" or bool(global_start)
+        used_global = best.label in ("orientation search", "pose subset") or bool(global_start)
     # the weights are chosen on the subsample, then the chosen fit is polished on all points
     fits = {}
     if fixed:

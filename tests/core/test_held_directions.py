@@ -97,3 +97,21 @@ def test_a_wrong_sphere_radius_is_named(factor):
     assert len(named) == 1
     assert abs(res.radius_check["fitted_m"] - true_r) < 0.01 * true_r
     assert res.radius_check["stated_m"] == pytest.approx(true_r * factor)
+
+
+@pytest.mark.parametrize("seed", [400, 402, 403])
+def test_a_point_sensor_with_three_wild_readings_rejects_them(seed):
+    """A laser distance sensor on a plane, 20 poses, three of them reading 10-100 mm long:
+    the three are rejected and the rest solves near the truth (from seed 400 the robust fit
+    of all poses was pulled away and determined nothing)."""
+    ds = make_dataset(kind="point", reference="plane", n_poses=20, n_points=1, seed=seed,
+                      initial_error=(0.002, 2.0))
+    rng = np.random.default_rng(seed)
+    for i in (2, 9, 15):
+        p = ds.samples[i].points
+        ds.samples[i].points = p + np.array([0, 0, rng.uniform(0.01, 0.1)]) * np.sign(p[0, 2])
+    res = solve(ds)
+    assert not res.determines_nothing and res.outliers >= 3
+    _, _, e = pose_error(ds, res.sensor_pose)
+    s = np.array(res.std_position_larger + res.std_orientation_larger, dtype=float)
+    assert np.nanmax(np.abs(e / s)) < 4.0
