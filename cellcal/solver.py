@@ -252,8 +252,8 @@ AMBIGUITY_RATIO = 1.25    # a distinct solution whose robust score is within thi
 CLUTTER_LIMIT = 0.85      # more than this share of all points rejected: exit 5, mostly clutter
 RADIUS_SIGMAS = 5.0       # a stated radius is named wrong when the fitted one is this many
 RADIUS_RMS = 0.8          # one-sigma away and fits with at most this share of the rms
-SUBSET_SHARE = 0.7        # a point sensor's implausible fit: fits on this share of the poses,
-SUBSET_TRIES = 20         # this many random subsets
+SUBSET_TRIM = 0.3         # a point sensor's implausible fit: fits without up to this share of
+SUBSET_TRIES = 20         # the poses, and on this many random halves
 HOLD_INLIERS = 0.9        # a fit moved back along its held directions keeps this share of its
 HOLD_RMS = 1.5            # inliers, and their rms grows at most this much
 GUESS_M = 0.010           # a first guess's one-sigma along what the data leave to it ...
@@ -322,18 +322,23 @@ def _starts(problem: Problem, batch: Batch, state0: State, shapes, header) -> li
 
 def _pose_subset_candidates(problem: Problem, batch: Batch, state0: State,
                             noise: NoiseModel) -> list[Candidate]:
-    """Fits from the first guess on random ``SUBSET_SHARE`` of the poses, each carried to all
-    poses under the subset's noise: with one point a pose, a few wild readings pull a robust
-    fit of all poses away (there is no pose shape to reject them by), a subset without them
-    does not."""
+    """Fits from the first guess on subsets of the poses, each carried to all poses under the
+    subset's noise: the poses less the 1, 2, ... (up to ``SUBSET_TRIM``) that the first guess
+    explains worst, and ``SUBSET_TRIES`` random halves. With one point a pose a few wild
+    readings pull a robust fit of all poses away (there is no pose shape to reject them by); a
+    subset without them does not."""
     rows = len(batch.A_R)
     if rows < 8:
         return []
+    r0 = np.where(batch.mask, np.abs(residuals(batch, state0)), 0.0).max(axis=1)
+    order = np.argsort(r0)
+    subsets = [np.sort(order[:rows - k]) for k in range(1, int(SUBSET_TRIM * rows) + 1)]
     rng = np.random.default_rng(0)
-    size = max(int(round(SUBSET_SHARE * rows)), 6)
+    half = max((rows + 1) // 2, problem.n_params + 2)
+    subsets += [np.sort(rng.choice(rows, size=half, replace=False))
+                for _ in range(SUBSET_TRIES) if half < rows]
     out = []
-    for _ in range(SUBSET_TRIES):
-        idx = np.sort(rng.choice(rows, size=size, replace=False))
+    for idx in subsets:
         part = _fit(problem, batch.subset(idx), state0, noise, True, 30, search=True)
         out.append(Candidate("pose subset", _fit(problem, batch, part.state, part.noise, False,
                                                  15, loss0="tukey")))
@@ -427,8 +432,9 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
     sigmas = [sh.sigma_m for sh in shapes or [] if sh.found and np.isfinite(sh.sigma_m)]
     shape_sigma = float(median(sigmas)) if sigmas else 0.0
     single = one and best.fit.converged
-    if global_start or (global_start is None and not plausible(best.fit, look, prior,
-                                                               shape_sigma)):
+    # a lone start's full fit that has not converged in its iterations is no answer either
+    if global_start or (global_start is None and (
+            not plausible(best.fit, look, prior, shape_sigma) or (one and not single))):
         single = False
         for st in global_candidates(problem, look, state0):
             cands.append(Candidate("orientation search", _fit(problem, look, st, search,

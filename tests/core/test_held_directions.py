@@ -99,11 +99,11 @@ def test_a_wrong_sphere_radius_is_named(factor):
     assert res.radius_check["stated_m"] == pytest.approx(true_r * factor)
 
 
-@pytest.mark.parametrize("seed", [400, 402, 403])
+@pytest.mark.parametrize("seed", [400, 403, 414])
 def test_a_point_sensor_with_three_wild_readings_rejects_them(seed):
     """A laser distance sensor on a plane, 20 poses, three of them reading 10-100 mm long:
-    the three are rejected and the rest solves near the truth (from seed 400 the robust fit
-    of all poses was pulled away and determined nothing)."""
+    the three are rejected and the rest solves near the truth (from each of these seeds the
+    robust fit of all poses was pulled away and determined nothing)."""
     ds = make_dataset(kind="point", reference="plane", n_poses=20, n_points=1, seed=seed,
                       initial_error=(0.002, 2.0))
     rng = np.random.default_rng(seed)
