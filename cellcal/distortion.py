@@ -10,12 +10,17 @@ step under the per-pose noise model (``cellcal.gls``), so random per-pose flange
 also tilt a stripe's residuals, are told apart from one distortion shared by every pose. Its
 one-sigma is a leave-one-pose-out jackknife's (the model's when there is none): a real arm's
 systematic errors, which no noise model holds, spread it, and a noise model estimated with the
-distortion left out has already grown to absorb it. A distortion is reported when its amplitude is more than ``Z_LIMIT`` of its own one-sigma and
-either freeing it would move the sensor pose by more than ``SHIFT_LIMIT`` of the result's
-(larger) one-sigma in some component, or it takes away more than ``SHARE_LIMIT`` of the
-residuals' rms: a distortion that matters for the answer. The amplitude is the
-correction: the sensor reads ``-amplitude`` too long (``x' = (1 - a) x``). Units: amplitudes
-dimensionless (m per m); effects and shifts m and rad.
+distortion left out has already grown to absorb it. A distortion is reported when its
+amplitude is more than ``Z_LIMIT`` of its own one-sigma and either freeing it would move the
+sensor pose by more than ``SHIFT_LIMIT`` of the result's (larger) one-sigma in some component,
+or it takes away more than ``SHARE_LIMIT`` of the residuals' rms: a distortion that matters for
+the answer. They are taken one at a time, the most significant first, each next one judged with
+those taken freed too; one more significant that would not matter is freed, not reported.
+The signatures are taken at each point's foot on the fitted surface (``_signatures``): at the
+measured point they hold the residual itself, which with many points a pose reads as a
+distortion that is not there. The amplitude is the correction: the sensor reads ``-amplitude``
+too long (``x' = (1 - a) x``). Units: amplitudes dimensionless (m per m); effects and shifts m
+and rad.
 """
 
 from __future__ import annotations
@@ -45,10 +50,22 @@ CANDIDATES = {
 }
 
 
-def _signatures(batch: Batch, grad_s: np.ndarray, kind: str) -> tuple[list[str], np.ndarray]:
+def _signatures(batch: Batch, grad_s: np.ndarray, r: np.ndarray,
+                kind: str) -> tuple[list[str], np.ndarray]:
+    """(names, ``S (n, m, k)``, m per unit amplitude): each candidate's signature taken at the
+    point's foot on the fitted surface, ``p_sensor - r g / |g|^2`` (``g = grad_s``, sensor
+    frame), not at the measured point. At the measured point a signature holds the residual
+    itself (the three scales of a cloud add up to ``g . p = r - const``), so its score picks up
+    ``r^T Sigma^-1 r``-like terms, of sensor noise and of the robot's per-pose error, that
+    grow with the points per pose while what a shared distortion can be told from is bounded
+    by the poses: 40 poses x 10,000 clean points read as a 0.2 % depth scale at 8 sigma. At
+    the foot the signature no longer moves with the residual, and a real distortion's is the
+    same to first order."""
+    foot = r / np.maximum(np.einsum("...i,...i->...", grad_s, grad_s), 1e-300)
     names, cols = [], []
     for name, terms in CANDIDATES[kind]:
-        s = sum(grad_s[..., moved] * batch.p_s[..., by] for moved, by in terms)
+        s = sum(grad_s[..., moved] * (batch.p_s[..., by] - foot * grad_s[..., by])
+                for moved, by in terms)
         names.append(name)
         cols.append(s)
     return names, np.stack(cols, axis=-1)
@@ -94,7 +111,7 @@ def sensor_distortions(problem: Problem, batch: Batch, state: State, noise: Nois
         base = rigid + [P + t for t in taken]
         step0 = -np.linalg.pinv(H[np.ix_(base, base)], rcond=1e-12, hermitian=True) @ g[base]
         left = c0 - _gain(H1, g1, base)
-        best = None
+        cands = []
         for i in range(k):
             if i in taken:
                 continue
@@ -109,28 +126,46 @@ def sensor_distortions(problem: Problem, batch: Batch, state: State, noise: Nois
             sig = max([abs(v) / s for v, s in zip(shift, std_pose)
                        if v is not None and s is not None and s > 0], default=0.0)
             explained = 1.0 - np.sqrt(max(c0 - _gain(H1, g1, sel), 0.0) / max(left, 1e-300))
-            if not (sig > SHIFT_LIMIT or explained > SHARE_LIMIT):
-                continue                         # it would not matter: its one-sigma is moot
-            std_jk = _jackknife_std(Z, counts, P, k, taken + [i], noise, H[np.ix_(sel, sel)])
-            std = std_jk if std_jk > 0 else std_model
-            z = abs(amp) / std if std > 0 else 0.0
-            if z > Z_LIMIT and (best is None or z > best["z"]):
-                best = {"name": names[i], "amplitude": amp, "std": std, "z": z,
-                        "std_model": std_model, "std_jackknife": std_jk,
-                        "effect_m": abs(amp) * float(S_rms[i]),
-                        "shift": shift, "shift_sigmas": sig, "rms_explained": explained,
-                        "_i": i}
+            cands.append({"name": names[i], "amplitude": amp, "std_model": std_model,
+                          "effect_m": abs(amp) * float(S_rms[i]), "shift": shift,
+                          "shift_sigmas": sig, "rms_explained": explained, "_i": i,
+                          "_matters": sig > SHIFT_LIMIT or explained > SHARE_LIMIT})
+
+        def std_of(i: int) -> float:
+            sel = base + [P + i]
+            return _jackknife_std(Z, counts, P, k, taken + [i], noise, H[np.ix_(sel, sel)])
+
+        best = _most_significant([c for c in cands if c["_matters"]], Z_LIMIT, std_of)
         if best is None:
             return out
-        taken.append(best.pop("_i"))
-        out.append(best)
+        # one more significant that would not matter is freed first and not reported: else the
+        # one imitating part of it is reported in its place (a real x scale as a depth scale)
+        rival = _most_significant([c for c in cands if not c["_matters"]], best["z"], std_of)
+        taken.append((rival or best)["_i"])
+        if rival is None:
+            out.append({key: v for key, v in best.items() if not key.startswith("_")})
+
+
+def _most_significant(cands: list, above: float, std_of):
+    """The candidate of ``cands`` whose amplitude is the most one-sigmas beyond ``above``, or
+    None. Each one's one-sigma (``std``, and ``z``, set on it) is the jackknife's
+    ``std_of(index)`` (the model's when there is none), computed here only: the costly part."""
+    best = None
+    for c in cands:
+        if "z" not in c:
+            c["std_jackknife"] = std_of(c["_i"])
+            c["std"] = c["std_jackknife"] if c["std_jackknife"] > 0 else c["std_model"]
+            c["z"] = abs(c["amplitude"]) / c["std"] if c["std"] > 0 else 0.0
+        if c["z"] > above and (best is None or c["z"] > best["z"]):
+            best = c
+    return best
 
 
 def _columns(problem: Problem, batch: Batch, state: State):
     """(names, ``C = [r | J | S | G]`` per point, P, k): the residuals, the Jacobian, the k
     distortions' signatures and the flange-error columns."""
     r, J, G = evaluate(problem, batch, state)
-    names, S = _signatures(batch, point_gradient_sensor(batch, state), problem.sensor_kind)
+    names, S = _signatures(batch, point_gradient_sensor(batch, state), r, problem.sensor_kind)
     return names, np.concatenate([r[..., None], J, S, G], axis=-1), J.shape[-1], S.shape[-1]
 
 
