@@ -126,6 +126,9 @@ def finish_diagnostics(res, problem: Problem, batch: Batch, n_total: int, shapes
         res.clutter = (f"mostly clutter: {res.rejected_share:.0%} of the points are not on the "
                        f"reference ({why}); aim the sensor at the reference")
         res.warnings.append(res.clutter)
+        # no one-sigma for a pose fitted to clutter: a number there would be trusted
+        res.std_position = res.std_orientation = [None] * 3
+        res.std_position_empirical = res.std_orientation_empirical = [None] * 3
     noise = res.model_noise or res.noise
     if noise is not None:
         res.residual_patterns = residual_patterns(problem, batch, State(res.sensor_pose,

@@ -285,3 +285,5 @@ def test_random_points_are_mostly_clutter_not_an_ambiguity():
     res = solve(ds)
     assert res.exit_code == 5 and res.clutter.startswith("mostly clutter")
     assert not res.ambiguous
+    # no one-sigma on a pose fitted to clutter (the JSON carried 1-2 mm for a pose 250 mm off)
+    assert res.std_position_larger == [None] * 3 and res.std_orientation_larger == [None] * 3
