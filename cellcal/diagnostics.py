@@ -160,14 +160,14 @@ def finish_diagnostics(res, problem: Problem, batch: Batch, n_total: int, shapes
 
 
 UNDETERMINED_CLUTTER = 0.5   # rejected share above which an undetermined result is clutter
-SAME_POSE_M = 1e-4        # flange poses closer than this (and SAME_POSE_RAD) count as one
-SAME_POSE_RAD = 1e-3
+SAME_POSE_M = 1e-3        # flange poses closer than this (and SAME_POSE_RAD) count as one: a
+SAME_POSE_RAD = 0.0087    # robot's noise (0.03 mm / 0.01 deg) spreads one pose repeated
+
 
 
 def _undetermined(res, batch: Batch) -> None:
     """Say so when the poses are all one, and when the data determine none of the sensor
-    pose's six components (what is printed then is the first guess, moved along directions
-    the data cannot tell)."""
+    pose's six components (the pose given then is the first guess's)."""
     n = len(batch.A_R)
     if n >= 2:
         # every pose's known transform against the first (the same test for either mount)

@@ -115,3 +115,18 @@ def test_a_point_sensor_with_three_wild_readings_rejects_them(seed):
     _, _, e = pose_error(ds, res.sensor_pose)
     s = np.array(res.std_position_larger + res.std_orientation_larger, dtype=float)
     assert np.nanmax(np.abs(e / s)) < 4.0
+
+
+def test_one_pose_repeated_with_robot_noise_is_named():
+    """One flange pose recorded 20 times by a robot with 0.03 mm / 0.01 deg of noise: still
+    "the same flange pose" (it was said in 1 of 12 such runs), and nothing determined."""
+    ds = make_dataset(seed=5)
+    rng = np.random.default_rng(5)
+    f0, p0 = ds.samples[0].flange, ds.samples[0].points
+    for s in ds.samples:
+        turn = Pose.from_ur([0, 0, 0, *rng.normal(0, np.radians(0.01), 3)])
+        s.flange = Pose(f0.R @ turn.R, f0.t + rng.normal(0, 3e-5, 3))
+        s.points = p0 + rng.normal(0, 1e-5, p0.shape)
+    res = solve(ds)
+    assert any("are the same flange pose" in w for w in res.warnings)
+    assert res.exit_code in (3, 5)
