@@ -134,9 +134,12 @@ def finish_diagnostics(res, problem: Problem, batch: Batch, n_total: int, shapes
         res.residual_patterns = residual_patterns(problem, batch, State(res.sensor_pose,
                                                                         res.reference),
                                                   noise, inl, dataset)
+        held = np.array([d.vector for d in res.unobservable]).T if res.unobservable else None
+        # nothing determined: nothing a distortion could be told from
         res.sensor_distortions = sensor_distortions(
             problem, batch, State(res.sensor_pose, res.reference), noise, inl,
-            res.std_position_larger + res.std_orientation_larger) if inl is not None else []
+            res.std_position_larger + res.std_orientation_larger, held) \
+            if inl is not None and not res.determines_nothing else []
         for d in res.sensor_distortions:
             sh = d["shift"]
             pos = max((abs(v) for v in sh[:3] if v is not None), default=0.0)

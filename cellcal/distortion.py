@@ -36,6 +36,7 @@ from cellcal.noise import NoiseModel
 Z_LIMIT = 5.0              # the amplitude against its own one-sigma, and ...
 SHIFT_LIMIT = 2.0          # ... what freeing it moves in the result, in the result's one-sigma,
 SHARE_LIMIT = 0.3          # ... or the share of the residuals' rms it takes away (plain weights)
+MAX_AMPLITUDE = 0.2        # a larger estimate is no sensor's error but a degenerate pose set
 MAX_POINTS = 30000
 
 # (name, [(coordinate moved, coordinate it is proportional to), ...]) per sensor kind
@@ -72,11 +73,14 @@ def _signatures(batch: Batch, grad_s: np.ndarray, r: np.ndarray,
 
 
 def sensor_distortions(problem: Problem, batch: Batch, state: State, noise: NoiseModel,
-                       inliers: np.ndarray, std_pose: list) -> list[dict]:
+                       inliers: np.ndarray, std_pose: list,
+                       held: np.ndarray | None = None) -> list[dict]:
     """[{"name", "amplitude", "std", "z", "effect_m", "shift", "shift_sigmas"}] of the
     distortions that matter. ``std_pose``: the result's one-sigma over x, y, z, rx, ry, rz
     (None where held or unobservable); ``shift``: the same six components moved by freeing the
-    distortion (m, rad)."""
+    distortion (m, rad). ``held (P, h)``: directions over the freed parameters the result
+    holds; they stay held here too (free, a depth scale and a weak translation along the beam
+    trade off without bound)."""
     if problem.sensor_kind not in CANDIDATES or noise is None or not inliers.any():
         return []
     many = affine(problem, batch)          # a plane: every column affine in the point
@@ -94,6 +98,15 @@ def sensor_distortions(problem: Problem, batch: Batch, state: State, noise: Nois
         Z = np.matmul((C * d[..., None]).transpose(0, 2, 1), C)
         S_ss = (C[..., 1 + P:1 + P + k][m] ** 2).sum(axis=0)
     S_rms = np.sqrt(S_ss / max(int(m.sum()), 1))               # each signature's rms (m)
+    B = np.eye(P)                          # the rigid parameters solved: all, or what is not held
+    if held is not None and held.shape[1]:
+        Q, _ = np.linalg.qr(np.hstack([held, np.eye(P)]))
+        B = Q[:, held.shape[1]:P]
+        T = np.eye(Z.shape[-1])
+        T = np.delete(T, range(1 + B.shape[1], 1 + P), axis=1)
+        T[1:1 + P, 1:1 + B.shape[1]] = B
+        Z = T.T @ Z @ T
+        P = B.shape[1]
     ne = gls.normal_equations(Z, P + k, noise)
     H, g = ne.H, ne.g
     counts = m.sum(axis=1).astype(float)
@@ -122,14 +135,16 @@ def sensor_distortions(problem: Problem, batch: Batch, state: State, noise: Nois
                 continue
             step = -cov @ g[sel]
             amp, std_model = float(step[-1]), float(np.sqrt(max(cov[-1, -1], 0.0)))
-            shift = [None if j is None else float(step[j] - step0[j]) for j in pose_index]
+            moved = B @ (step[:P] - step0[:P])
+            shift = [None if j is None else float(moved[j]) for j in pose_index]
             sig = max([abs(v) / s for v, s in zip(shift, std_pose)
                        if v is not None and s is not None and s > 0], default=0.0)
             explained = 1.0 - np.sqrt(max(c0 - _gain(H1, g1, sel), 0.0) / max(left, 1e-300))
             cands.append({"name": names[i], "amplitude": amp, "std_model": std_model,
                           "effect_m": abs(amp) * float(S_rms[i]), "shift": shift,
                           "shift_sigmas": sig, "rms_explained": explained, "_i": i,
-                          "_matters": sig > SHIFT_LIMIT or explained > SHARE_LIMIT})
+                          "_matters": (sig > SHIFT_LIMIT or explained > SHARE_LIMIT)
+                          and abs(amp) <= MAX_AMPLITUDE})
 
         def std_of(i: int) -> float:
             sel = base + [P + i]

@@ -248,8 +248,10 @@ def plausible(fit: LocalFit, batch: Batch, expected: NoiseModel,
 
 
 PLAUSIBLE_RMS = 10.0      # a local fit whose inliers' rms is within this many expected noises
+SAME_RESIDUALS = 0.05     # rivals whose residuals differ by less than this share are one
 AMBIGUITY_RATIO = 1.25    # a distinct solution whose robust score is within this factor
 CLUTTER_LIMIT = 0.85      # more than this share of all points rejected: exit 5, mostly clutter
+POINT_CLUTTER_LIMIT = 0.3  # ... of a point sensor's readings
 RADIUS_SIGMAS = 5.0       # a stated radius is named wrong when the fitted one is this many
 RADIUS_RMS = 0.8          # one-sigma away and fits with at most this share of the rms
 SUBSET_TRIM = 0.3         # a point sensor's implausible fit: fits without up to this share of
@@ -340,8 +342,10 @@ def _pose_subset_candidates(problem: Problem, batch: Batch, state0: State,
     out = []
     for idx in subsets:
         part = _fit(problem, batch.subset(idx), state0, noise, True, 30, search=True)
-        out.append(Candidate("pose subset", _fit(problem, batch, part.state, part.noise, False,
-                                                 15, loss0="tukey")))
+        whole = _fit(problem, batch, part.state, part.noise, False, 15, loss0="tukey")
+        # a few wild readings, not a fit to a part of the data (random readings fit a half)
+        if _inlier_rms(whole, batch)[1] >= (1.0 - SUBSET_TRIM) * batch.n_points - 1e-9:
+            out.append(Candidate("pose subset", whole))
     return out
 
 
@@ -472,12 +476,17 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
     anchor = fits.get("given") or fits["plain"]
     _ambiguity(res, best, cands, problem, anchor=anchor.state,
                refine=lambda st: _fit(problem, sub, st, anchor.noise, False,
-                                      loss0="tukey").state)
-    if res.determines_nothing:
-        res.sensor_pose, res.reference = state0.X, state0.reference
-    else:
+                                      loss0="tukey").state, batch=sub)
+    if not res.determines_nothing:
         _check_radius(res, problem, sub, anchor.noise)
-    finish_diagnostics(res, problem, batch, n_total, shapes, dataset, CLUTTER_LIMIT)
+    # a point sensor's readings have no shape search before the fit: a fit that leaves out a
+    # third of them may be a fit to a part of them (random readings: 11 of 20 fit a pose)
+    finish_diagnostics(res, problem, batch, n_total, shapes, dataset,
+                       POINT_CLUTTER_LIMIT if problem.sensor_kind == "point" else CLUTTER_LIMIT)
+    if res.determines_nothing:          # (mostly clutter leaves no one-sigma either)
+        res.sensor_pose, res.reference = state0.X, state0.reference
+    if res.clutter:                     # a fit to clutter has no rival worth naming
+        res.ambiguous, res.alternatives = "", []
     return res
 
 
@@ -535,12 +544,14 @@ def _turned_like(X: Pose, like: Pose, unobservable: list) -> Pose:
 
 
 def _ambiguity(res: SolveResult, best: Candidate, cands: list, problem: Problem,
-               refine=None, anchor: State | None = None) -> None:
+               refine=None, anchor: State | None = None, batch: Batch | None = None) -> None:
     """A start that reached a distinct solution (farther than three of the larger one-sigma,
     and 0.5 mm / 0.5 degrees) scoring within ``AMBIGUITY_RATIO`` of the best: ambiguous.
     ``refine`` (state -> state): a rival's search fit carried to convergence under the weights
     of ``anchor``, the best start's own converged fit, and judged against it: two search fits
-    that stopped early along one flat valley are not two solutions."""
+    that stopped early along one flat valley are not two solutions. Nor are two whose residuals
+    on ``batch`` are the same point by point (``SAME_RESIDUALS`` of their rms): the data cannot
+    tell them apart at all (a turn about an unobservable axis, by any angle)."""
     sp = [v for v in res.std_position_larger if v is not None]
     so = [v for v in res.std_orientation_larger if v is not None]
     if not sp and not so:
@@ -563,6 +574,10 @@ def _ambiguity(res: SolveResult, best: Candidate, cands: list, problem: Problem,
         if refine is not None and anchor is not None:
             st = refine(st)
             if not distinct(st.X, anchor.X):
+                continue
+        if batch is not None and anchor is not None:
+            ra, rb = residuals(batch, anchor)[batch.mask], residuals(batch, st)[batch.mask]
+            if np.sqrt(np.mean((ra - rb) ** 2)) < SAME_RESIDUALS * np.sqrt(np.mean(ra ** 2)):
                 continue
         rivals.append((c, st))
     if not rivals:

@@ -130,3 +130,34 @@ def test_one_pose_repeated_with_robot_noise_is_named():
     res = solve(ds)
     assert any("are the same flange pose" in w for w in res.warnings)
     assert res.exit_code in (3, 5)
+
+
+def test_random_point_readings_give_no_pose_with_a_one_sigma():
+    """A point sensor whose 20 readings are random: a fit that keeps only a part of them (9 of
+    20 left out) is no result with a one-sigma (it was exit 4 with 1-2 mm one-sigmas, 130 mm
+    off)."""
+    for seed in (60, 61):
+        ds = make_dataset(kind="point", reference="plane", n_poses=20, n_points=1, seed=seed,
+                          initial_error=(0.005, 5.0), noise=NoiseModel(2e-5, 3e-5,
+                                                                       np.radians(0.01)))
+        rng = np.random.default_rng(seed)
+        d0 = np.mean([s.points[0, 2] for s in ds.samples])
+        for s in ds.samples:
+            s.points = np.array([[0.0, 0.0, rng.uniform(0.5, 1.5) * d0]])
+        res = solve(ds)
+        assert res.exit_code in (3, 5) and not res.ambiguous, seed
+        assert res.std_position_larger == [None] * 3, seed
+        assert res.std_orientation_larger == [None] * 3, seed
+
+
+@pytest.mark.parametrize("seed", [60, 61, 65])
+def test_a_translated_stripe_names_no_distortion(seed):
+    """A stripe sensor translated only (its position held): a depth scale trades off against
+    the held directions without bound, and must not be named (it was, at 60-120 %, moving the
+    result by metres)."""
+    ds = make_dataset(kind="stripe", seed=seed, n_poses=20, n_points=40,
+                      initial_error=(0.005, 5.0), fixed_orientation=True,
+                      noise=NoiseModel(2e-5, 3e-5, np.radians(0.01)))
+    res = solve(ds)
+    assert res.exit_code == 3 and res.sensor_distortions == []
+    assert not any("sensor model looks wrong" in w for w in res.warnings)
