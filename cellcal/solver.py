@@ -507,10 +507,11 @@ def _check_radius(res: SolveResult, problem: Problem, batch: Batch, noise: Noise
     sd = fit.obs.std[k]
     (rms_s, _), (rms_f, n_f) = _inlier_rms(stated, batch), _inlier_rms(fit, batch)
     fitted = fit.state.reference.radius
+    wrong = sd is not None and fit.converged and abs(fitted - ref.radius) > max(
+        RADIUS_SIGMAS * sd, 0.002 * ref.radius) and rms_f <= RADIUS_RMS * rms_s
     res.radius_check = {"stated_m": ref.radius, "fitted_m": fitted, "std_m": sd,
-                        "rms_stated_m": rms_s, "rms_fitted_m": rms_f}
-    if sd is None or not fit.converged or abs(fitted - ref.radius) <= max(
-            RADIUS_SIGMAS * sd, 0.002 * ref.radius) or rms_f > RADIUS_RMS * rms_s:
+                        "rms_stated_m": rms_s, "rms_fitted_m": rms_f, "wrong": bool(wrong)}
+    if not wrong:
         return
     res.warnings.append(
         f"the sphere's radius looks wrong: the points fit a radius of {fitted * 1e3:.3f} mm "

@@ -159,6 +159,11 @@ def judge(res: dict, tol: TolerancesConfig, sensor_kind: str,
         j.problems.append(res["ambiguous"])
     if res.get("clutter"):
         j.problems.append(res["clutter"])
+    radius = res.get("radius_check") or {}
+    if radius.get("wrong"):
+        j.problems.append(f"the sphere's radius looks wrong: the points fit "
+                          f"{radius['fitted_m'] * 1e3:.3f} mm, not the stated "
+                          f"{radius['stated_m'] * 1e3:.3f} mm")
     # the tolerances are judged on the larger of the model and the empirical (jackknife)
     # one-sigma: real arms have errors no noise model holds
     std = res.get("std_larger") or res.get("std") or {}
