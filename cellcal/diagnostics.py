@@ -139,8 +139,7 @@ def finish_diagnostics(res, problem: Problem, batch: Batch, n_total: int, shapes
         res.sensor_distortions = sensor_distortions(
             problem, batch, State(res.sensor_pose, res.reference), noise, inl,
             res.std_position_larger + res.std_orientation_larger, held) \
-            if inl is not None and not res.determines_nothing and \
-            not (res.radius_check or {}).get("wrong") else []      # (a wrong radius' imprint)
+            if inl is not None and not res.determines_nothing else []
         for d in res.sensor_distortions:
             sh = d["shift"]
             pos = max((abs(v) for v in sh[:3] if v is not None), default=0.0)

@@ -97,7 +97,7 @@ def test_a_wrong_sphere_radius_is_named(factor):
     assert len(named) == 1
     assert abs(res.radius_check["fitted_m"] - true_r) < 0.01 * true_r
     assert res.radius_check["stated_m"] == pytest.approx(true_r * factor)
-    assert res.radius_check["wrong"] and res.sensor_distortions == []
+    assert res.radius_check["wrong"]
     assert right.radius_check["wrong"] is False
     from cellcal.config import TolerancesConfig
     from cellcal.procedures.present import judge
