@@ -17,7 +17,6 @@ import numpy as np
 from cellcal import gls
 from cellcal.dataset import Dataset, Sample
 from cellcal.errors import SolveError
-from cellcal.geometry import Pose, so3_exp
 from cellcal.linearization import linearize
 from cellcal.model import (Batch, Problem, State, local_coordinates,
                            points_in_reference_frame, residuals, retract)
@@ -29,6 +28,8 @@ from cellcal.roebrock import solve_roebrock
 from cellcal.segment import centre_sensor, segment
 from cellcal.stats import median, spread_rows
 from cellcal.starts import global_candidates, sphere_centre_starts
+from cellcal.candidates import (Candidate, ambiguity, hold_pure_rotations, inlier_rms,
+                                 score_all)
 from cellcal.diagnostics import finish_diagnostics
 from cellcal.empirical import jackknife
 
@@ -196,15 +197,8 @@ def _held_at_first_guess(problem: Problem, batch: Batch, fit: LocalFit,
                 max_iter=8, loss0="tukey", hold=fit.obs)
     # held directions are straight lines of a curved model: far along them it may fit no
     # longer (it may fit a little worse: a weak direction had fitted noise)
-    (rms_h, n_h), (rms_f, n_f) = _inlier_rms(held, batch), _inlier_rms(fit, batch)
+    (rms_h, n_h), (rms_f, n_f) = inlier_rms(held, batch), inlier_rms(fit, batch)
     return fit if n_h < HOLD_INLIERS * n_f or rms_h > HOLD_RMS * rms_f else held
-
-
-def _inlier_rms(fit: LocalFit, batch: Batch) -> tuple[float, int]:
-    """(rms of the inliers m, their number)."""
-    inl = fit.weights > 0.5
-    r = residuals(batch, fit.state)
-    return (float(np.sqrt(np.mean(r[inl] ** 2))) if inl.any() else np.inf), int(inl.sum())
 
 
 def first_guess_std(problem: Problem) -> np.ndarray:
@@ -248,8 +242,6 @@ def plausible(fit: LocalFit, batch: Batch, expected: NoiseModel,
 
 
 PLAUSIBLE_RMS = 10.0      # a local fit whose inliers' rms is within this many expected noises
-SAME_RESIDUALS = 0.05     # rivals whose residuals differ by less than this share are one
-AMBIGUITY_RATIO = 1.25    # a distinct solution whose robust score is within this factor
 CLUTTER_LIMIT = 0.85      # more than this share of all points rejected: exit 5, mostly clutter
 POINT_CLUTTER_LIMIT = 0.3  # ... of a point sensor's readings
 RADIUS_SIGMAS = 5.0       # a stated radius is named wrong when the fitted one is this many
@@ -269,13 +261,6 @@ class ClutterError(SolveError):
     """The data are mostly clutter: the expected shape is found in too few points or poses."""
 
     exit_code = 5
-
-
-@dataclass
-class Candidate:
-    label: str
-    fit: LocalFit
-    score: float = np.inf
 
 
 def _segmented(dataset: Dataset, problem: Problem, noise_floor_m: float | None):
@@ -344,40 +329,9 @@ def _pose_subset_candidates(problem: Problem, batch: Batch, state0: State,
         part = _fit(problem, batch.subset(idx), state0, noise, True, 30, search=True)
         whole = _fit(problem, batch, part.state, part.noise, False, 15, loss0="tukey")
         # a few wild readings, not a fit to a part of the data (random readings fit a half)
-        if _inlier_rms(whole, batch)[1] >= (1.0 - SUBSET_TRIM) * batch.n_points - 1e-9:
+        if inlier_rms(whole, batch)[1] >= (1.0 - SUBSET_TRIM) * batch.n_points - 1e-9:
             out.append(Candidate("pose subset", whole))
     return out
-
-
-def _score_all(cands: list[Candidate], batch: Batch) -> None:
-    """A common truncated-quadratic score (m): each candidate's residuals clipped at four
-    times the best inlier rms among the candidates that keep at least half the points, so
-    all are judged on one scale (a fit of a few points alone can fit them exactly)."""
-    base = min(_robust_score(c.fit, batch) for c in cands)
-    inl_rms = []
-    for c in cands:
-        r = residuals(batch, c.fit.state)[batch.mask]
-        inl_rms.append(r)
-    best_rms = np.inf
-    for c, r in zip(cands, inl_rms):
-        w = c.fit.weights[batch.mask] > 0.5
-        if w.any() and w.sum() >= 0.5 * w.size:
-            best_rms = min(best_rms, float(np.sqrt(np.mean(r[w] ** 2))))
-    clip = 4 * (best_rms if np.isfinite(best_rms) else base)
-    for c, r in zip(cands, inl_rms):
-        c.score = float(np.sqrt(np.mean(np.minimum(r ** 2, clip ** 2)))) if r.size else np.inf
-        if not np.all(np.isfinite(c.fit.state.X.t)):
-            c.score = np.inf
-
-
-def _distinct(a: LocalFit, b: LocalFit) -> bool:
-    """Two solutions farther apart than 5 one-sigma (and 0.5 mm / 0.5 degrees)."""
-    dpos, drot = a.state.X.distance_to(b.state.X)
-    sp = [s for s in a.obs.std_position if s is not None]
-    so = [s for s in a.obs.std_orientation if s is not None]
-    lim_p = max(5 * (max(sp) if sp else 0.0), 5e-4)
-    lim_r = max(5 * (max(so) if so else 0.0), np.radians(0.5))
-    return dpos > lim_p or drot > lim_r
 
 
 def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None,
@@ -430,7 +384,7 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
     look = sub if one else sub.thin(SEARCH_POINTS)[0]
     cands = [Candidate(lbl, _fit(problem, look, st, search, estimate, max_iter=30,
                                  search=not one, stall=True)) for lbl, st in starts]
-    _score_all(cands, look)
+    score_all(cands, look)
     best = min(cands, key=lambda c: c.score)
     used_global = False
     sigmas = [sh.sigma_m for sh in shapes or [] if sh.found and np.isfinite(sh.sigma_m)]
@@ -445,7 +399,7 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
                                                               estimate, 30, search=True)))
         if problem.sensor_kind == "point":
             cands += _pose_subset_candidates(problem, look, state0, search)
-        _score_all(cands, look)
+        score_all(cands, look)
         best = min(cands, key=lambda c: c.score)
         used_global = best.label in ("orientation search", "pose subset") or bool(global_start)
     # the weights are chosen on the subsample, then the chosen fit is polished on all points
@@ -470,11 +424,11 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
                                  loss0="tukey")
     res = refine_and_judge(problem, batch, sub, dataset, fits, weights, empirical, stated,
                            used_global, state0)
-    _hold_pure_rotations(res, state0)
+    hold_pure_rotations(res, state0)
     res.starts = [{"start": c.label, "score": c.score, "converged": bool(c.fit.converged)}
                   for c in cands]
     anchor = fits.get("given") or fits["plain"]
-    _ambiguity(res, best, cands, problem, anchor=anchor.state,
+    ambiguity(res, best, cands, problem, anchor=anchor.state,
                refine=lambda st: _fit(problem, sub, st, anchor.noise, False,
                                       loss0="tukey").state, batch=sub)
     if not res.determines_nothing:
@@ -505,7 +459,7 @@ def _check_radius(res: SolveResult, problem: Problem, batch: Batch, noise: Noise
     fit = _fit(free, batch, start, noise, False, max_iter=15, loss0="tukey")
     k = list(free.free).index(len(free.all_names) - 1)
     sd = fit.obs.std[k]
-    (rms_s, _), (rms_f, n_f) = _inlier_rms(stated, batch), _inlier_rms(fit, batch)
+    (rms_s, _), (rms_f, n_f) = inlier_rms(stated, batch), inlier_rms(fit, batch)
     fitted = fit.state.reference.radius
     wrong = sd is not None and fit.converged and abs(fitted - ref.radius) > max(
         RADIUS_SIGMAS * sd, 0.002 * ref.radius) and rms_f <= RADIUS_RMS * rms_s
@@ -518,84 +472,6 @@ def _check_radius(res: SolveResult, problem: Problem, batch: Batch, noise: Noise
         f"(one-sigma {sd * 1e3:.3f} mm), not the stated {ref.radius * 1e3:.3f} mm, with an rms "
         f"of {rms_f * 1e3:.4f} mm against {rms_s * 1e3:.4f} mm; a wrong radius moves the "
         "sensor pose: check the reference's radius (or set radius_known: false)")
-
-
-def _hold_pure_rotations(res: SolveResult, state0: State) -> None:
-    """An unobservable direction that is a pure rotation about one of the sensor's axes (the
-    beam of a point sensor) stays where the first guess put it: a search over orientations
-    may have turned it anywhere, and the data cannot tell."""
-    res.sensor_pose = _turned_like(res.sensor_pose, state0.X, res.unobservable)
-
-
-def _turned_like(X: Pose, like: Pose, unobservable: list) -> Pose:
-    """``X`` turned about each sensor axis along which ``unobservable`` holds a pure rotation,
-    to ``like``'s angle about it (the same solution, as the data see it)."""
-    for d in unobservable:
-        o = np.abs(np.asarray(d.orientation))
-        if np.linalg.norm(d.position) > 1e-6 or o.max() < 1 - 1e-6:
-            continue
-        k = int(np.argmax(o))
-        i, j = (k + 1) % 3, (k + 2) % 3
-        Q = X.R.T @ like.R
-        phi = np.arctan2(Q[j, i] - Q[i, j], Q[i, i] + Q[j, j])
-        axis = np.zeros(3)
-        axis[k] = phi
-        X = Pose(X.R @ so3_exp(axis), X.t)
-    return X
-
-
-def _ambiguity(res: SolveResult, best: Candidate, cands: list, problem: Problem,
-               refine=None, anchor: State | None = None, batch: Batch | None = None) -> None:
-    """A start that reached a distinct solution (farther than three of the larger one-sigma,
-    and 0.5 mm / 0.5 degrees) scoring within ``AMBIGUITY_RATIO`` of the best: ambiguous.
-    ``refine`` (state -> state): a rival's search fit carried to convergence under the weights
-    of ``anchor``, the best start's own converged fit, and judged against it: two search fits
-    that stopped early along one flat valley are not two solutions. Nor are two whose residuals
-    on ``batch`` are the same point by point (``SAME_RESIDUALS`` of their rms): the data cannot
-    tell them apart at all (a turn about an unobservable axis, by any angle)."""
-    sp = [v for v in res.std_position_larger if v is not None]
-    so = [v for v in res.std_orientation_larger if v is not None]
-    if not sp and not so:
-        return                  # nothing of the sensor pose is determined: no two solutions
-    lim_p = max(3 * float(np.linalg.norm(sp)) if sp else 0.0, 5e-4)
-    lim_r = max(3 * float(np.linalg.norm(so)) if so else 0.0, np.radians(0.5))
-
-    def distinct(X: Pose, Y: Pose) -> bool:
-        """Apart by more than the limits, once turned alike about what the data cannot see."""
-        dp, dr = _turned_like(X, Y, res.unobservable).distance_to(Y)
-        return dp > lim_p or dr > lim_r
-
-    rivals = []
-    for c in cands:
-        if c is best or not np.isfinite(c.score) or \
-                c.score > AMBIGUITY_RATIO * max(best.score, 1e-12) or \
-                not distinct(c.fit.state.X, res.sensor_pose):
-            continue
-        st = c.fit.state
-        if refine is not None and anchor is not None:
-            st = refine(st)
-            if not distinct(st.X, anchor.X):
-                continue
-        if batch is not None and anchor is not None:
-            ra, rb = residuals(batch, anchor)[batch.mask], residuals(batch, st)[batch.mask]
-            if np.sqrt(np.mean((ra - rb) ** 2)) < SAME_RESIDUALS * np.sqrt(np.mean(ra ** 2)):
-                continue
-        rivals.append((c, st))
-    if not rivals:
-        return
-    rival, st = min(rivals, key=lambda cs: cs[0].score)
-    st = State(_turned_like(st.X, res.sensor_pose, res.unobservable), st.reference)
-    res.alternatives = [{"sensor_pose": [float(v) for v in st.X.as_ur()],
-                         "reference": st.reference.to_dict(),
-                         "score": rival.score, "start": rival.label}]
-    dp, dr = st.X.distance_to(res.sensor_pose)
-    res.ambiguous = (f"ambiguous: two distinct solutions fit about equally well, "
-                     f"{dp * 1e3:.2f} mm / {np.degrees(dr):.2f} deg apart: "
-                     f"[{', '.join(f'{v:.5f}' for v in res.sensor_pose.as_ur())}] "
-                     f"(from the {best.label}, score {best.score * 1e3:.4f} mm) and "
-                     f"[{', '.join(f'{v:.5f}' for v in st.X.as_ur())}] "
-                     f"(from the {rival.label}, score {rival.score * 1e3:.4f} mm); more poses "
-                     f"with different tilts {_separating_hint(problem)} would separate them")
 
 
 def _per_component(problem: Problem, values, like: list) -> tuple[list, list]:
@@ -734,22 +610,6 @@ def _paired_difference(model, plain) -> tuple:
     scale = model.prediction_error_m + plain.prediction_error_m
     return (model.prediction_error_m - plain.prediction_error_m,
             se_ms / scale if scale > 0 else None)
-
-
-def _separating_hint(problem: Problem) -> str:
-    if problem.sensor_kind == "stripe" and problem.reference_kind == "sphere":
-        return "across the laser plane (the sphere seen on both sides of the stripe)"
-    return "about all three axes"
-
-
-def _robust_score(fit: LocalFit, batch: Batch) -> float:
-    """Lower is better: rms of inliers, penalised by the fraction of points rejected."""
-    r = residuals(batch, fit.state)
-    inl = fit.weights > 0.5
-    if not inl.any():
-        return np.inf
-    out_frac = 1.0 - inl.sum() / max(batch.n_points, 1)
-    return float(np.sqrt(np.mean(r[inl] ** 2))) * (1.0 + 20.0 * out_frac)
 
 
 def _result(problem, batch, dataset, fit: LocalFit, used_global: bool) -> SolveResult:
