@@ -221,6 +221,9 @@ class _Model:
 
 
 CHUNK = 100                 # hypotheses drawn at a time, until enough for the share found
+NEIGHBOURS = 12             # a local sample's other points: among the first's this many nearest
+                            # (a small sphere patch in a camera's wide view: 5-10 % of the
+                            # points, 0.07^3 of uniform samples clean, most local ones)
 
 
 def _needed(share: float, k: int, confidence: float = 0.99) -> int:
@@ -246,6 +249,14 @@ class _LazyRng:
         return getattr(self._rng, name)
 
 
+def _neighbours(q: np.ndarray, k: int) -> np.ndarray:
+    """(n, k) indices of each point's ``k`` nearest others in ``q`` (n, d)."""
+    k = min(k, len(q) - 1)
+    D = np.einsum("ij,ij->i", q, q)[:, None] - 2.0 * q @ q.T + np.einsum("ij,ij->i", q, q)
+    np.fill_diagonal(D, np.inf)
+    return np.argpartition(D, k - 1, axis=1)[:, :k]
+
+
 def _fit_pose(model: _Model, p: np.ndarray, rng, floor_m: float):
     """(inliers bool (n,), sigma, params) or None when no shape is found."""
     q = model.coords(p)
@@ -264,8 +275,16 @@ def _fit_pose(model: _Model, p: np.ndarray, rng, floor_m: float):
     if len(qs) < model.k:
         return None
     best, best_cost, tried = None, np.inf, 0
+    near = None
     while tried < min(N_HYPOTHESES, _needed(best_share if best else 0.0, model.k)):
-        idx = rng.integers(0, len(qs), (CHUNK, model.k))
+        if tried % (2 * CHUNK) == 0:
+            idx = rng.integers(0, len(qs), (CHUNK, model.k))
+        else:                   # every other chunk: a point and its neighbours (NAPSAC)
+            near = _neighbours(qs, NEIGHBOURS) if near is None else near
+            first_idx = rng.integers(0, len(qs), CHUNK)
+            others = near[first_idx[:, None], rng.integers(0, near.shape[1],
+                                                           (CHUNK, model.k - 1))]
+            idx = np.concatenate([first_idx[:, None], others], axis=1)
         tried += CHUNK
         srt = np.sort(idx, axis=1)
         idx = idx[(np.diff(srt, axis=1) > 0).all(axis=1)]          # distinct points only

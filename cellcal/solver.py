@@ -244,6 +244,7 @@ def plausible(fit: LocalFit, batch: Batch, expected: NoiseModel,
 PLAUSIBLE_RMS = 10.0      # a local fit whose inliers' rms is within this many expected noises
 CLUTTER_LIMIT = 0.85      # more than this share of all points rejected: exit 5, mostly clutter
 POINT_CLUTTER_LIMIT = 0.3  # ... of a point sensor's readings
+CLOUD_CLUTTER_LIMIT = 0.95  # ... of a camera's points
 RADIUS_SIGMAS = 5.0       # a stated radius is named wrong when the fitted one is this many
 RADIUS_RMS = 0.8          # one-sigma away and fits with at most this share of the rms
 SUBSET_TRIM = 0.3         # a point sensor's implausible fit: fits without up to this share of
@@ -435,8 +436,10 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
         _check_radius(res, problem, sub, anchor.noise)
     # a point sensor's readings have no shape search before the fit: a fit that leaves out a
     # third of them may be a fit to a part of them (random readings: 11 of 20 fit a pose)
+    # (a camera's view holds a small sphere among much else: 90 % of it is not the sphere)
     finish_diagnostics(res, problem, batch, n_total, shapes, dataset,
-                       POINT_CLUTTER_LIMIT if problem.sensor_kind == "point" else CLUTTER_LIMIT)
+                       {"point": POINT_CLUTTER_LIMIT, "cloud": CLOUD_CLUTTER_LIMIT}.get(
+                           problem.sensor_kind, CLUTTER_LIMIT))
     if res.determines_nothing:          # (mostly clutter leaves no one-sigma either)
         res.sensor_pose, res.reference = state0.X, state0.reference
     if res.clutter:                     # a fit to clutter has no rival worth naming

@@ -129,3 +129,20 @@ def test_clean_data_loses_no_point():
     ds = make_dataset(seed=21)
     res = solve(ds)
     assert res.outliers == 0 and res.rejected_share == 0.0 and not res.skipped_poses
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_camera_sphere_a_tenth_of_a_wide_view_is_solved(seed):
+    """A 70 degree view of 1,600 rays with 15 % speckle: the sphere holds 5-10 % of each
+    pose's points (about 92 % clutter, as a camera over a calibration sphere on a table
+    sees it). Samples of a point and its neighbours find every pose's patch (uniform
+    three-point samples came up clean 0.07^3 of the time and left 3-8 poses out), and a
+    camera's result is not refused as mostly clutter below 95 % (it was exit 5 at 85 %)."""
+    ds = add_background_cloud(make_dataset(seed=seed, kind="cloud", reference="sphere",
+                                           n_points=100, n_poses=15, initial_error=(0.005, 5.0),
+                                           reference_error=(0.01, 0.0)),
+                              n_rays=1600, speckle=0.15, fov_deg=70.0, seed=seed + 60)
+    res = solve(ds)
+    assert res.rejected_share > 0.86
+    assert res.exit_code == 0 and not res.skipped_poses, (res.exit_code, res.skipped_poses)
+    assert np.all(within(ds, res) < 4.0)
