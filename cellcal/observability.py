@@ -128,6 +128,22 @@ def _complement(N: np.ndarray, P: int) -> np.ndarray:
     return Q[:, N.shape[1]:P]
 
 
+def _add_held_turns(cov: np.ndarray, share: np.ndarray, free: list, guess_std: np.ndarray):
+    """Two held rotations of the sensor, off by ``a`` and ``b`` (their first guess's), turn the
+    third axis' component of the result by ``a b / 2`` (the Baker-Campbell-Hausdorff term
+    ``[a e_i, b e_j] / 2``): a second-order effect a linear covariance cannot hold, added to
+    that component's variance (in place; ``share``: each parameter's share of the held
+    directions; ``free``: ``all_names`` indices of the freed parameters)."""
+    where = {name: free.index(name) for name in (3, 4, 5) if name in free}
+    for k in (3, 4, 5):
+        i, j = [a for a in (3, 4, 5) if a != k]
+        if k not in where or i not in where or j not in where:
+            continue
+        hi, hj = share[where[i]], share[where[j]]
+        extra = 0.5 * guess_std[where[i]] * guess_std[where[j]] * np.sqrt(hi * hj)
+        cov[where[k], where[k]] += extra ** 2
+
+
 def analyse(H: np.ndarray, problem: Problem, lengths: np.ndarray | None = None,
             std_limit_m: float | None = None,
             guess_std: np.ndarray | None = None) -> Observability:
@@ -179,6 +195,8 @@ def analyse(H: np.ndarray, problem: Problem, lengths: np.ndarray | None = None,
         Ce = Ce + D @ (G @ G.T) @ D.T
     cov = Ce / np.outer(L, L)
     share = (_complement(B, P) ** 2).sum(axis=1) if Ne.shape[1] else np.zeros(P)
+    if guess_std is not None and Ne.shape[1]:
+        _add_held_turns(cov, share, list(free), np.asarray(guess_std, dtype=float))
     std = [None if share[k] > SHARE_TOL else float(np.sqrt(max(cov[k, k], 0.0)))
            for k in range(P)]
     N = Ne / L[:, None]

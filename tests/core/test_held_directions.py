@@ -167,3 +167,17 @@ def test_a_translated_stripe_names_no_distortion(seed):
     res = solve(ds)
     assert res.exit_code == 3 and res.sensor_distortions == []
     assert not any("sensor model looks wrong" in w for w in res.warnings)
+
+
+@pytest.mark.parametrize("seed", [201, 204, 207])
+def test_the_rotation_between_two_held_ones_carries_their_product(seed):
+    """A stripe translated only, first guess 5 mm / 5 deg off: the rotations about the sensor's
+    x and z are held at the first guess, off by a and b; that turns the y component by about
+    a b / 2, which its one-sigma must hold (seed 204: 0.13 deg off at 4.5 of a 0.029 deg
+    one-sigma)."""
+    ds = make_dataset(kind="stripe", seed=seed, n_poses=12, n_points=40,
+                      initial_error=(0.005, 5.0), fixed_orientation=True)
+    res = solve(ds)
+    _, _, e = pose_error(ds, res.sensor_pose)
+    s = np.array(res.std_position_larger + res.std_orientation_larger, dtype=float)
+    assert np.isfinite(s).any() and np.nanmax(np.abs(e / s)) < 3.5
