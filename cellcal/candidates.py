@@ -19,6 +19,9 @@ if TYPE_CHECKING:
 
 SAME_RESIDUALS = 0.05     # rivals whose residuals differ by less than this share are one
 AMBIGUITY_RATIO = 1.25    # a distinct solution whose robust score is within this factor
+INLIER_SIGMAS = 3.0       # the best fit's inliers, for comparing a rival on them: within this
+                          # many robust sigma; a rival whose squared sum there exceeds the
+WORSE_CHI2 = 25.0         # best's by this many variances fits them worse than chance
 
 
 @dataclass
@@ -125,6 +128,14 @@ def ambiguity(res: SolveResult, best: Candidate, cands: list, problem: Problem,
         if batch is not None and anchor is not None:
             ra, rb = residuals(batch, anchor)[batch.mask], residuals(batch, st)[batch.mask]
             if np.sqrt(np.mean((ra - rb) ** 2)) < SAME_RESIDUALS * np.sqrt(np.mean(ra ** 2)):
+                continue
+            # judged on the best's own inliers: with many outliers the clipped scores of all
+            # starts are alike, whatever their fit of the points that count; a rival that fits
+            # them worse by more than chance (chi-square over the points) is none
+            keep = np.abs(ra) <= INLIER_SIGMAS * 1.4826 * max(float(np.median(np.abs(ra))),
+                                                              1e-12)
+            ss_a, ss_b = float(np.sum(ra[keep] ** 2)), float(np.sum(rb[keep] ** 2))
+            if keep.sum() > 1 and (ss_b - ss_a) / max(ss_a / keep.sum(), 1e-30) > WORSE_CHI2:
                 continue
         rivals.append((c, st))
     if not rivals:

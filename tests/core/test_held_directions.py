@@ -181,3 +181,21 @@ def test_the_rotation_between_two_held_ones_carries_their_product(seed):
     _, _, e = pose_error(ds, res.sensor_pose)
     s = np.array(res.std_position_larger + res.std_orientation_larger, dtype=float)
     assert np.isfinite(s).any() and np.nanmax(np.abs(e / s)) < 3.5
+
+
+def test_a_rival_that_fits_the_inliers_worse_is_no_second_solution():
+    """A point sensor on a sphere, 8 of 40 readings wild: with so many outliers clipped, every
+    start's score is about the same; a rival that fits the best's inliers worse than chance
+    allows is not called a second solution (it was exit 4)."""
+    seed = 25
+    ds = make_dataset(kind="point", reference="sphere", n_poses=40, n_points=1, seed=500 + seed,
+                      initial_error=(0.02, 15.0), reference_error=(0.02, 0.0))
+    rng = np.random.default_rng(seed)
+    for i in rng.choice(40, 8, replace=False):
+        p = ds.samples[i].points
+        ds.samples[i].points = p + np.array([0, 0, rng.uniform(0.01, 0.1)]) * np.sign(p[0, 2])
+    res = solve(ds)
+    assert not res.ambiguous and res.exit_code == 3
+    _, _, e = pose_error(ds, res.sensor_pose)
+    s = np.array(res.std_position_larger + res.std_orientation_larger, dtype=float)
+    assert np.nanmax(np.abs(e / s)) < 4.0
