@@ -126,9 +126,12 @@ def finish_diagnostics(res, problem: Problem, batch: Batch, n_total: int, shapes
         res.clutter = (f"mostly clutter: {res.rejected_share:.0%} of the points are not on the "
                        f"reference ({why}); aim the sensor at the reference")
         res.warnings.append(res.clutter)
-        # no one-sigma for a pose fitted to clutter: a number there would be trusted
+        # no one-sigma for a pose fitted to clutter, nor a noise estimated from its fit: a
+        # number there would be trusted (a robot noise of 66 m was printed)
         res.std_position = res.std_orientation = [None] * 3
         res.std_position_empirical = res.std_orientation_empirical = [None] * 3
+        res.noise_check = res.noise = res.model_noise = res.prediction_error = None
+        res.warnings = [w for w in res.warnings if not w.startswith("the header's noise")]
     noise = res.model_noise or res.noise
     if noise is not None:
         res.residual_patterns = residual_patterns(problem, batch, State(res.sensor_pose,

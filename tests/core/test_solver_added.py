@@ -286,5 +286,8 @@ def test_random_points_are_mostly_clutter_not_an_ambiguity():
     res = solve(ds)
     assert res.exit_code == 5 and res.clutter.startswith("mostly clutter")
     assert not res.ambiguous
-    # no one-sigma on a pose fitted to clutter (the JSON carried 1-2 mm for a pose 250 mm off)
+    # no one-sigma on a pose fitted to clutter (the JSON carried 1-2 mm for a pose 250 mm off),
+    # nor the noise its fit estimated
     assert res.std_position_larger == [None] * 3 and res.std_orientation_larger == [None] * 3
+    assert res.noise is None and res.model_noise is None and res.noise_check is None
+    assert not any(w.startswith("the header's noise") for w in res.warnings)
