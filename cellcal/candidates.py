@@ -33,12 +33,8 @@ class Candidate:
 
 def robust_score(fit: LocalFit, batch: Batch) -> float:
     """Lower is better: rms of inliers, penalised by the fraction of points rejected."""
-    r = residuals(batch, fit.state)
-    inl = fit.weights > 0.5
-    if not inl.any():
-        return np.inf
-    out_frac = 1.0 - inl.sum() / max(batch.n_points, 1)
-    return float(np.sqrt(np.mean(r[inl] ** 2))) * (1.0 + 20.0 * out_frac)
+    rms, n = inlier_rms(fit, batch)
+    return rms * (1.0 + 20.0 * (1.0 - n / max(batch.n_points, 1))) if n else np.inf
 
 
 def inlier_rms(fit: LocalFit, batch: Batch) -> tuple[float, int]:
@@ -52,18 +48,12 @@ def score_all(cands: list[Candidate], batch: Batch) -> None:
     """A common truncated-quadratic score (m): each candidate's residuals clipped at four
     times the best inlier rms among the candidates that keep at least half the points, so
     all are judged on one scale (a fit of a few points alone can fit them exactly)."""
-    base = min(robust_score(c.fit, batch) for c in cands)
-    inl_rms = []
-    for c in cands:
-        r = residuals(batch, c.fit.state)[batch.mask]
-        inl_rms.append(r)
-    best_rms = np.inf
-    for c, r in zip(cands, inl_rms):
-        w = c.fit.weights[batch.mask] > 0.5
-        if w.any() and w.sum() >= 0.5 * w.size:
-            best_rms = min(best_rms, float(np.sqrt(np.mean(r[w] ** 2))))
-    clip = 4 * (best_rms if np.isfinite(best_rms) else base)
-    for c, r in zip(cands, inl_rms):
+    rs = [residuals(batch, c.fit.state)[batch.mask] for c in cands]
+    kept = [float(np.sqrt(np.mean(r[w] ** 2))) for r, w in
+            ((r, c.fit.weights[batch.mask] > 0.5) for r, c in zip(rs, cands))
+            if w.any() and w.sum() >= 0.5 * w.size]
+    clip = 4 * (min(kept) if kept else min(robust_score(c.fit, batch) for c in cands))
+    for c, r in zip(cands, rs):
         c.score = float(np.sqrt(np.mean(np.minimum(r ** 2, clip ** 2)))) if r.size else np.inf
         if not np.all(np.isfinite(c.fit.state.X.t)):
             c.score = np.inf
@@ -114,6 +104,8 @@ def ambiguity(res: SolveResult, best: Candidate, cands: list, problem: Problem,
         dp, dr = turned_like(X, Y, res.unobservable).distance_to(Y)
         return dp > lim_p or dr > lim_r
 
+    ra = residuals(batch, anchor)[batch.mask] if batch is not None and anchor is not None \
+        else None
     rivals = []
     for c in cands:
         if c is best or not np.isfinite(c.score) or \
@@ -125,8 +117,8 @@ def ambiguity(res: SolveResult, best: Candidate, cands: list, problem: Problem,
             st = refine(st)
             if not distinct(st.X, anchor.X):
                 continue
-        if batch is not None and anchor is not None:
-            ra, rb = residuals(batch, anchor)[batch.mask], residuals(batch, st)[batch.mask]
+        if ra is not None:
+            rb = residuals(batch, st)[batch.mask]
             if np.sqrt(np.mean((ra - rb) ** 2)) < SAME_RESIDUALS * np.sqrt(np.mean(ra ** 2)):
                 continue
             # judged on the best's own inliers: with many outliers the clipped scores of all

@@ -170,7 +170,6 @@ SAME_POSE_M = 1e-3        # flange poses closer than this (and SAME_POSE_RAD) co
 SAME_POSE_RAD = 0.0087    # robot's noise (0.03 mm / 0.01 deg) spreads one pose repeated
 
 
-
 def _undetermined(res, batch: Batch) -> None:
     """Say so when the poses are all one, and when the data determine none of the sensor
     pose's six components (the pose given then is the first guess's)."""

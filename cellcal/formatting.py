@@ -151,6 +151,15 @@ def print_result(result, mount: str, console=None) -> None:
     _print_reference_and_fit(result, console)
 
 
+def _print_reference(ref, console) -> None:
+    if ref.kind == "plane":
+        console.print(f"Reference plane: normal [{', '.join(f'{v:.6f}' for v in ref.normal)}], "
+                      f"offset {ref.offset * 1e3:.4f} mm")
+    else:
+        console.print(f"Reference sphere: centre [{', '.join(f'{v * 1e3:.4f}' for v in ref.center)}]"
+                      f" mm, radius {ref.radius * 1e3:.4f} mm")
+
+
 def _print_std(result, console) -> None:
     """One table: the noise model's one-sigma, the leave-one-pose-out jackknife's and the
     larger (what tolerances are judged on), position along the parent frame's axes and
@@ -171,15 +180,8 @@ def _print_std(result, console) -> None:
 
 
 def _print_reference_and_fit(result, console) -> None:
-    ref = result.reference
-    if result.determines_nothing:
-        pass                    # the first guess's reference: nothing the data determined
-    elif ref.kind == "plane":
-        console.print(f"Reference plane: normal [{', '.join(f'{v:.6f}' for v in ref.normal)}], "
-                      f"offset {ref.offset * 1e3:.4f} mm")
-    else:
-        console.print(f"Reference sphere: centre [{', '.join(f'{v * 1e3:.4f}' for v in ref.center)}]"
-                      f" mm, radius {ref.radius * 1e3:.4f} mm")
+    if not result.determines_nothing:   # else the first guess's reference: no figure of the data
+        _print_reference(result.reference, console)
     console.print(f"Residuals: rms {result.rms * 1e3:.4f} mm, max {result.max_abs * 1e3:.4f} mm, "
                   f"{result.outliers} outlier point(s) down-weighted; {result.iterations} "
                   f"iterations ({result.method}"

@@ -149,11 +149,12 @@ def analyse(H: np.ndarray, problem: Problem, lengths: np.ndarray | None = None,
             guess_std: np.ndarray | None = None) -> Observability:
     """``lengths``: metres per unit of each freed parameter (rotations compared with
     translations through them); 1 where not given. ``std_limit_m``: a direction whose one-sigma
-    exceeds this (in metre-equivalent units) counts as undetermined too. ``guess_std``: the first guess's one-sigma
-    per freed parameter (m, rad). A held direction (unobservable, or weak) stays where the first
-    guess put it: its spread, and what the other parameters do with it, is added to their
-    covariance (a held direction is not known exactly, and its neighbours' one-sigma must say
-    so); a parameter with a large share of it has no one-sigma at all."""
+    exceeds this (in metre-equivalent units) counts as undetermined too. ``guess_std``: the
+    first guess's one-sigma per freed parameter (m, rad). A held direction (unobservable, or
+    weak) stays where the first guess put it: its spread, and what the other parameters do with
+    it, is added to their covariance (a held direction is not known exactly, and its
+    neighbours' one-sigma must say so); a parameter with a large share of it has no one-sigma
+    at all."""
     free = problem.free
     P = len(free)
     L = np.ones(P) if lengths is None else np.asarray(lengths, dtype=float)
@@ -190,8 +191,7 @@ def analyse(H: np.ndarray, problem: Problem, lengths: np.ndarray | None = None,
         # a held direction n stays where the first guess put it, off by a along it; the
         # rest answers with -B A^-1 B^T He n a (nothing for an exact null direction)
         D = Ne - B @ A_inv @ (B.T @ He @ Ne) if B.shape[1] else Ne
-        Np = np.linalg.pinv(Ne)
-        G = Np * (np.asarray(guess_std, dtype=float) * L)          # metre-equivalent
+        G = np.linalg.pinv(Ne) * (np.asarray(guess_std, dtype=float) * L)  # metre-equivalent
         Ce = Ce + D @ (G @ G.T) @ D.T
     cov = Ce / np.outer(L, L)
     share = (_complement(B, P) ** 2).sum(axis=1) if Ne.shape[1] else np.zeros(P)

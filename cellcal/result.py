@@ -46,7 +46,7 @@ class SolveResult:
     silent_poses: list = field(default_factory=list)      # ids of poses left with no inlier
     residual_patterns: list = field(default_factory=list)  # [{"id", "trend_share", ...}]
     sensor_distortions: list = field(default_factory=list)  # [{"name", "amplitude", ...}]
-    radius_check: dict | None = None   # {"stated_m", "fitted_m", "std_m", "rms_m", ...}
+    radius_check: dict | None = None   # {"stated_m", "fitted_m", "std_m", ..., "wrong"}
     noise_check: dict | None = None
     prediction_error: dict | None = None
     weights: str = "model"

@@ -11,8 +11,9 @@ least-squares refit and a threshold from the inliers' own spread):
 
 Clutter, background surfaces, speckle and edge spikes fall outside. A pose where the shape is
 not found (too few points agree: 10 % of a stripe's points, 5 % of a camera's) is reported by id
-and left out of the joint fit. Works with up to 80 % clutter per pose for a stripe, 85 % for a
-camera (a sphere of known radius is sampled through three points). The stripe circle gives the
+and left out of the joint fit. Works with up to 80 % clutter per pose for a stripe, 92 % for a
+camera (a sphere of known radius is sampled through three points, every other batch of samples
+a point and its nearest neighbours). The stripe circle gives the
 sphere centre in the sensor frame up to the side of the laser plane (``centre_sensor``), which
 the solver uses for closed-form starts.
 """
@@ -252,7 +253,8 @@ class _LazyRng:
 def _neighbours(q: np.ndarray, k: int) -> np.ndarray:
     """(n, k) indices of each point's ``k`` nearest others in ``q`` (n, d)."""
     k = min(k, len(q) - 1)
-    D = np.einsum("ij,ij->i", q, q)[:, None] - 2.0 * q @ q.T + np.einsum("ij,ij->i", q, q)
+    sq = np.einsum("ij,ij->i", q, q)
+    D = sq[:, None] - 2.0 * q @ q.T + sq
     np.fill_diagonal(D, np.inf)
     return np.argpartition(D, k - 1, axis=1)[:, :k]
 

@@ -242,9 +242,11 @@ def plausible(fit: LocalFit, batch: Batch, expected: NoiseModel,
 
 
 PLAUSIBLE_RMS = 10.0      # a local fit whose inliers' rms is within this many expected noises
-CLUTTER_LIMIT = 0.85      # more than this share of all points rejected: exit 5, mostly clutter
-POINT_CLUTTER_LIMIT = 0.3  # ... of a point sensor's readings
-CLOUD_CLUTTER_LIMIT = 0.95  # ... of a camera's points
+CLUTTER_LIMITS = {        # more than this share of all points rejected: exit 5, mostly clutter
+    "stripe": 0.85,
+    "point": 0.3,         # a point sensor's readings have no shape search before the fit
+    "cloud": 0.95,        # a camera's view holds a small sphere among much else
+}
 RADIUS_SIGMAS = 5.0       # a stated radius is named wrong when the fitted one is this many
 RADIUS_RMS = 0.8          # one-sigma away and fits with at most this share of the rms
 SUBSET_TRIM = 0.3         # a point sensor's implausible fit: fits without up to this share of
@@ -434,12 +436,8 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
                                       loss0="tukey").state, batch=sub)
     if not res.determines_nothing:
         _check_radius(res, problem, sub, anchor.noise)
-    # a point sensor's readings have no shape search before the fit: a fit that leaves out a
-    # third of them may be a fit to a part of them (random readings: 11 of 20 fit a pose)
-    # (a camera's view holds a small sphere among much else: 90 % of it is not the sphere)
     finish_diagnostics(res, problem, batch, n_total, shapes, dataset,
-                       {"point": POINT_CLUTTER_LIMIT, "cloud": CLOUD_CLUTTER_LIMIT}.get(
-                           problem.sensor_kind, CLUTTER_LIMIT))
+                       CLUTTER_LIMITS[problem.sensor_kind])
     if res.determines_nothing:          # (mostly clutter leaves no one-sigma either)
         res.sensor_pose, res.reference = state0.X, state0.reference
     if res.clutter:                     # a fit to clutter has no rival worth naming
@@ -457,12 +455,13 @@ def _check_radius(res: SolveResult, problem: Problem, batch: Batch, noise: Noise
         return
     free = Problem(problem.mount, problem.sensor_kind, "sphere", True, problem.hold)
     start = State(res.sensor_pose, Sphere(ref.center, ref.radius, False))
+    # both fitted on ``batch`` under the same plain noise: the stated radius one step from the
+    # result (polished under other weights, on all points), the free one to convergence
     stated = _fit(problem, batch, State(res.sensor_pose, ref), noise, False, max_iter=1,
                   loss0="tukey")
     fit = _fit(free, batch, start, noise, False, max_iter=15, loss0="tukey")
-    k = list(free.free).index(len(free.all_names) - 1)
-    sd = fit.obs.std[k]
-    (rms_s, _), (rms_f, n_f) = inlier_rms(stated, batch), inlier_rms(fit, batch)
+    sd = fit.obs.std[list(free.free).index(len(free.all_names) - 1)]
+    rms_s, rms_f = inlier_rms(stated, batch)[0], inlier_rms(fit, batch)[0]
     fitted = fit.state.reference.radius
     wrong = sd is not None and fit.converged and abs(fitted - ref.radius) > max(
         RADIUS_SIGMAS * sd, 0.002 * ref.radius) and rms_f <= RADIUS_RMS * rms_s
