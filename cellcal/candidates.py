@@ -1,7 +1,7 @@
 """The starts' fits compared: one robust score for all of them, and the verdict when two
 distinct solutions fit about equally well (exit 4), with what the data cannot see (a turn about
 an unobservable axis) taken out first. Units: m and rad; a candidate's ``fit`` is a
-``cellcal.solver.LocalFit`` (state, IRLS weights per point, observability)."""
+``cellcal.local_fit.LocalFit`` (state, IRLS weights per point, observability)."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ from cellcal.model import Batch, Problem, State, residuals
 from cellcal.result import SolveResult
 
 if TYPE_CHECKING:
-    from cellcal.solver import LocalFit
+    from cellcal.local_fit import LocalFit
 
 SAME_RESIDUALS = 0.05     # rivals whose residuals differ by less than this share are one
 AMBIGUITY_RATIO = 1.25    # a distinct solution whose robust score is within this factor

@@ -1,0 +1,184 @@
+"""The weights chosen by held-out prediction, the chosen fit polished on all points, and what is
+judged beside it: the jackknife one-sigma, the plain weights' covariance under the per-pose
+model, the check of the header's noise, the result per measured point (``SolveResult``).
+
+Units: m and rad; one-sigmas per component (position x, y, z; orientation as a rotation
+vector), None where the data determine nothing.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cellcal.empirical import jackknife
+from cellcal.local_fit import LocalFit, held_at_first_guess, local_fit
+from cellcal.model import Problem, State, residuals
+from cellcal.noise import NoiseModel
+from cellcal.observability import Observability
+from cellcal.result import SolveResult
+
+MODEL_MARGIN = 0.85      # plain weights are chosen when they predict held-out poses 15 % better
+
+
+def _per_component(problem: Problem, values, like: list) -> tuple[list, list]:
+    """Values over the freed parameters -> (position 3, orientation 3), None where ``like``
+    (the model std over position + orientation) is None."""
+    full: list = [None] * len(problem.all_names)
+    for k, i in enumerate(problem.free):
+        full[i] = float(values[k])
+    out = [None if like[j] is None else full[j] for j in range(6)]
+    return out[:3], out[3:]
+
+
+def _sandwich(problem, batch, fit: LocalFit, model: NoiseModel) -> Observability:
+    """The plain-weights estimate's covariance under the per-pose noise model:
+    ``H^-1 M H^-1`` with ``H = sum J^T W J`` and ``M = sum J^T W Sigma_i W J``
+    (``Sigma_i`` the model's covariance of pose i, ``W`` the plain weights), on the observable
+    subspace; the held and unobservable components keep a None std."""
+    P = problem.n_params
+    lin = fit.linearization(problem, batch)
+    hard = np.where(batch.mask, fit.weights > 0, False).astype(float)
+    Z = lin.grams(hard)
+    s2 = max(fit.noise.sensor_m, 1e-12) ** 2
+    JJ = Z[:, 1:1 + P, 1:1 + P].sum(axis=0)
+    JG = Z[:, 1:1 + P, 1 + P:7 + P] * model.robot_sqrt_cov          # (n, P, 6)
+    M = (model.sensor_m ** 2 * JJ + np.einsum("npk,nqk->pq", JG, JG)) / s2 ** 2
+    cov_h = fit.obs.covariance                                      # H^-1 on the observable part
+    cov = cov_h @ M @ cov_h
+    obs = fit.obs
+    std = [None if v is None else float(np.sqrt(max(cov[k, k], 0.0)))
+           for k, v in enumerate(obs.std)]
+    full: list = [None] * len(problem.all_names)
+    for k, i in enumerate(problem.free):
+        full[i] = std[k]
+    return Observability(cov, std, obs.null_space, obs.unobservable, full[:3], full[3:6])
+
+
+def _jackknife_of(problem, batch, f: LocalFit, inliers: np.ndarray | None = None):
+    """``inliers``: the points judged (default: the fit's own); a comparison of weightings
+    judges both on the same points."""
+    P = problem.n_params
+    hard = (f.weights > 0) if inliers is None else inliers
+    return jackknife(f.linearization(problem, batch), hard.astype(float),
+                     batch.mask, f.noise, P, f.obs.observable_basis)
+
+
+def refine_and_judge(problem, batch, sub, dataset, fits: dict, weights: str, empirical: bool,
+                     stated: NoiseModel | None, used_global: bool,
+                     state0: State | None = None) -> SolveResult:
+    """Choose the weights by leave-one-pose-out prediction (``fits``: ``plain`` and ``model``
+    local fits on the subsample ``sub``, or one ``given``), polish the chosen one on all points
+    of ``batch``, add the jackknife one-sigma and the check of the header's noise against the
+    residuals."""
+    common = np.logical_and.reduce([f.weights > 0 for f in fits.values()])
+    jks = {name: _jackknife_of(problem, sub, f, common) for name, f in fits.items()} \
+        if empirical else {}
+    if "given" in fits:
+        chosen = "given"
+    elif "model" not in fits:
+        chosen = "plain"
+    elif weights == "model" or not empirical or jks.get("plain") is None \
+            or jks.get("model") is None:
+        chosen = "model"
+    else:
+        # plain weights are chosen when they predict held-out poses better by more than 15 %
+        # (the figure is noisy: on simulated data, where the model is right, plain weights
+        # predict up to 10 % better with 10-20 poses, and chosen there they cost 1.5-3x in
+        # rotation on designed plans); otherwise the per-pose model
+        better = jks["plain"].prediction_error_m < MODEL_MARGIN * jks["model"].prediction_error_m
+        chosen = "plain" if better else "model"
+    paired = _paired_difference(jks.get("model"), jks.get("plain"))
+    judged = dict(jks)                  # the figures the choice was made on (the subsample)
+    fit = fits[chosen]
+    polished = fit
+    if sub is not batch:
+        # the noise judged on the subsample is kept: what was chosen is what is polished
+        polished = local_fit(problem, batch, fit.state, fit.noise, False, max_iter=8, loss0="tukey")
+    if state0 is not None:
+        polished = held_at_first_guess(problem, batch, polished, state0)
+    if polished is not fit:
+        fit = polished
+        if empirical:
+            jks[chosen] = _jackknife_of(problem, batch, fit)
+    model_noise = fits["model"].noise if "model" in fits else fit.noise
+    if chosen == "plain" and "model" in fits:
+        fit.obs = _sandwich(problem, batch, fit, model_noise)
+    res = _result(problem, batch, dataset, fit, used_global)
+    res.weights = "plain" if chosen == "plain" else "model"
+    res.model_noise = model_noise
+    if judged.get("plain") is not None or judged.get("model") is not None:
+        res.prediction_error = {
+            "model_m": judged["model"].prediction_error_m if judged.get("model") else None,
+            "plain_m": judged["plain"].prediction_error_m if judged.get("plain") else None,
+            "given_m": judged["given"].prediction_error_m if judged.get("given") else None,
+            "chosen": res.weights, "groups": next(j.groups for j in judged.values() if j),
+            "model_minus_plain_m": paired[0], "model_minus_plain_se_m": paired[1]}
+    jk = jks.get(chosen)
+    like = res.std_position + res.std_orientation
+    if jk is not None:
+        res.std_position_empirical, res.std_orientation_empirical = \
+            _per_component(problem, jk.std_free, like)
+    if stated is not None and "model" in fits:
+        est = model_noise
+        ratio_s = est.sensor_m / max(stated.sensor_m, 1e-12)
+        rp = est.robot_position_m / max(stated.robot_position_m, 1e-12) \
+            if stated.robot_position_m > 0 else float("nan")
+        ro = est.robot_orientation_rad / max(stated.robot_orientation_rad, 1e-12) \
+            if stated.robot_orientation_rad > 0 else float("nan")
+        total_est = np.hypot(est.sensor_m, est.robot_position_m)
+        total_stated = np.hypot(stated.sensor_m, stated.robot_position_m)
+        ratio = total_est / max(total_stated, 1e-12)
+        agrees = 0.5 <= ratio_s <= 2.0 and 0.5 <= ratio <= 2.0
+        res.noise_check = {"stated": stated.to_dict(), "estimated": est.to_dict(),
+                           "ratio_sensor": ratio_s, "ratio_robot_position": rp,
+                           "ratio_robot_orientation": ro, "agrees": bool(agrees)}
+        if not agrees:
+            word = "optimistic" if ratio_s > 1 or ratio > 1 else "pessimistic"
+            res.warnings.append(
+                f"the header's noise (sensor {stated.sensor_m * 1e3:.4f} mm, robot "
+                f"{stated.robot_position_m * 1e3:.4f} mm) is {word}: the residuals say sensor "
+                f"{est.sensor_m * 1e3:.4f} mm, robot {est.robot_position_m * 1e3:.4f} mm / "
+                f"{np.degrees(est.robot_orientation_rad):.5f} deg; the estimate is used")
+    return res
+
+
+def _paired_difference(model, plain) -> tuple:
+    """(model minus plain held-out rms, its standard error), m, from the two jackknives' per
+    group squared sums on the same points (a paired comparison over pose groups); Nones when
+    either is missing."""
+    if model is None or plain is None or model.group_ss is None or plain.group_ss is None \
+            or len(model.group_ss) != len(plain.group_ss) or len(model.group_ss) < 3:
+        return None, None
+    n = max(float(model.group_counts.sum()), 1.0)
+    e = np.asarray(model.group_ss) - np.asarray(plain.group_ss)       # per group, m^2
+    K = len(e)
+    se_ms = float(np.sqrt(K * np.var(e, ddof=1))) / n                 # of the mean-square gap
+    scale = model.prediction_error_m + plain.prediction_error_m
+    return (model.prediction_error_m - plain.prediction_error_m,
+            se_ms / scale if scale > 0 else None)
+
+
+def _result(problem, batch, dataset, fit: LocalFit, used_global: bool) -> SolveResult:
+    """Residuals, rms and outliers per measured point (a fixed point's: the distance from it;
+    an outlier when a component is rejected)."""
+    inl_all = (fit.weights > 0) & batch.mask
+    r = residuals(batch, fit.state)
+    if batch.axes is not None:
+        r = np.sqrt(batch.per_point_view(r * r, np.sum))
+    mask, inl = batch.per_point_view(batch.mask), batch.per_point_view(inl_all)
+    vals = r[inl]
+    per_pose = [np.array([]) for _ in dataset.samples]
+    for k, i in enumerate(batch.pose_index):
+        per_pose[i] = r[k, mask[k]]
+    obs = fit.obs
+    converged = fit.converged and bool(np.isfinite(vals).all())
+    msg = "converged" if converged else "did not converge within the iteration limit"
+    return SolveResult(
+        sensor_pose=fit.state.X, reference=fit.state.reference, converged=converged,
+        iterations=fit.iterations,
+        rms=float(np.sqrt(np.mean(vals ** 2))) if vals.size else float("nan"),
+        max_abs=float(np.abs(vals).max()) if vals.size else float("nan"),
+        std_position=obs.std_position, std_orientation=obs.std_orientation,
+        unobservable=obs.unobservable, outliers=int((mask & ~inl).sum()),
+        method="gls", noise=fit.noise, history=fit.history, residuals_per_pose=per_pose,
+        message=msg, covariance=obs.covariance, global_start=used_global, inliers=inl_all)
