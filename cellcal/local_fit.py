@@ -20,7 +20,7 @@ from cellcal.noise import NoiseModel
 from cellcal.observability import STD_LIMIT_M, Observability, analyse
 from cellcal.stats import median, spread_rows
 
-PLAIN_WIDEN = 1.5       # plain weights: robot error shows as per-pose offsets (heavier tails)
+PLAIN_WIDEN = 1.5         # plain weights: robot error shows as per-pose offsets (heavier tails)
 HOLD_INLIERS = 0.9        # a fit moved back along its held directions keeps this share of its
 HOLD_RMS = 1.5            # inliers, and their rms grows at most this much
 GUESS_M = 0.010           # a first guess's one-sigma along what the data leave to it ...
