@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 
 from cellcal import gls
-from cellcal.empirical import jackknife_of_grams
+from cellcal.empirical import jackknife_of_grams, pose_order
 from cellcal.linearization import affine, affine_rows, moments, virtual_batch
 from cellcal.model import Batch, Problem, State, evaluate, point_gradient_sensor
 from cellcal.noise import NoiseModel
@@ -148,7 +148,8 @@ def sensor_distortions(problem: Problem, batch: Batch, state: State, noise: Nois
 
         def std_of(i: int) -> float:
             sel = base + [P + i]
-            return _jackknife_std(Z, counts, P, k, taken + [i], noise, H[np.ix_(sel, sel)])
+            return _jackknife_std(Z, counts, P, k, taken + [i], noise, H[np.ix_(sel, sel)],
+                                  pose_order(batch))
 
         best = _most_significant([c for c in cands if c["_matters"]], Z_LIMIT, std_of)
         if best is None:
@@ -184,7 +185,8 @@ def _columns(problem: Problem, batch: Batch, state: State):
     return names, np.concatenate([r[..., None], J, S, G], axis=-1), J.shape[-1], S.shape[-1]
 
 
-def _jackknife_std(Z, counts, P: int, k: int, chosen: list, noise, H_sel) -> float:
+def _jackknife_std(Z, counts, P: int, k: int, chosen: list, noise, H_sel,
+                   order: np.ndarray) -> float:
     """The leave-one-pose-out one-sigma of the last of ``chosen`` distortions, estimated with
     the pose and the other chosen ones (``cellcal.empirical``; ``Z``: the per-pose grams of
     ``[r | J | S | G]``): real arms' systematic errors, which the noise model does not hold,
@@ -196,7 +198,7 @@ def _jackknife_std(Z, counts, P: int, k: int, chosen: list, noise, H_sel) -> flo
     w, U = np.linalg.eigh(H_sel / np.outer(d, d))
     keep = w > 1e-10 * max(w.max(), 1e-300)
     basis, _ = np.linalg.qr(U[:, keep] * d[:, None])
-    jk = jackknife_of_grams(Z[:, cols][:, :, cols], counts, noise, Ps, basis)
+    jk = jackknife_of_grams(Z[:, cols][:, :, cols], counts, noise, Ps, basis, order)
     return float(jk.std_free[-1]) if jk is not None and np.isfinite(jk.std_free[-1]) else 0.0
 
 

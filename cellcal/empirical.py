@@ -31,13 +31,23 @@ class Jackknife:
     group_counts: np.ndarray | None = None
 
 
-def _group_sums(A: np.ndarray, K: int) -> np.ndarray:
-    """(K, ...) sums of the rows of ``A`` over K pose groups (row i in group i % K)."""
+def _group_sums(A: np.ndarray, K: int, order: np.ndarray | None = None) -> np.ndarray:
+    """(K, ...) sums of the rows of ``A`` over K pose groups: the row ``order[j]`` in group
+    ``j % K`` (default order: as given)."""
+    if order is not None:
+        A = A[order]
     n = len(A)
     full = -(-n // K) * K
     if full != n:
         A = np.concatenate([A, np.zeros((full - n,) + A.shape[1:])])
     return A.reshape((full // K, K) + A.shape[1:]).sum(axis=0)
+
+
+def pose_order(batch) -> np.ndarray:
+    """The poses of ``batch`` sorted by their flange pose (translation, then rotation): pose
+    groups that do not depend on the order of the file's lines."""
+    key = np.concatenate([batch.A_t, batch.A_R.reshape(len(batch.A_R), 9)], axis=1)
+    return np.lexsort(key.T[::-1])
 
 
 def jackknife(lin, hard: np.ndarray, mask: np.ndarray, noise: NoiseModel, P: int,
@@ -46,23 +56,25 @@ def jackknife(lin, hard: np.ndarray, mask: np.ndarray, noise: NoiseModel, P: int
     ``noise``: the weights judged (robot 0 for plain per-point least squares); ``basis (P, q)``
     orthonormal basis of the observable subspace. None with fewer than 3 poses."""
     counts = np.where(mask, hard, 0.0).sum(axis=1)
-    return jackknife_of_grams(lin.grams(gls.dinv(mask, hard, noise)), counts, noise, P, basis)
+    return jackknife_of_grams(lin.grams(gls.dinv(mask, hard, noise)), counts, noise, P, basis,
+                              pose_order(lin.batch))
 
 
 def jackknife_of_grams(Zw: np.ndarray, counts: np.ndarray, noise: NoiseModel, P: int,
-                       basis: np.ndarray) -> Jackknife | None:
+                       basis: np.ndarray, order: np.ndarray | None = None) -> Jackknife | None:
     """The jackknife from the per-pose grams ``Zw (n, Q, Q)`` of ``[r | J | G]`` weighted with
-    ``gls.dinv`` (``counts``: inlier points per pose)."""
+    ``gls.dinv`` (``counts``: inlier points per pose; ``order``: the poses' order when grouped,
+    ``pose_order``)."""
     n = len(Zw)
     if n < 3 or basis.shape[1] == 0:
         return None
     K = min(n, MAX_GROUPS)
     info, grad = gls.per_pose_information_and_gradient(Zw, P, noise)
-    Hk, gk = _group_sums(info, K), _group_sums(grad, K)
+    Hk, gk = _group_sums(info, K, order), _group_sums(grad, K, order)
     H, g = Hk.sum(axis=0), gk.sum(axis=0)
     # unit weights: the same grams without the 1 / sensor^2 of ``gls.dinv``
-    Z1 = _group_sums(Zw[:, :1 + P, :1 + P], K) * max(noise.sensor_m, 1e-9) ** 2
-    counts = _group_sums(np.asarray(counts, dtype=float), K)
+    Z1 = _group_sums(Zw[:, :1 + P, :1 + P], K, order) * max(noise.sensor_m, 1e-9) ** 2
+    counts = _group_sums(np.asarray(counts, dtype=float), K, order)
     Hb = basis.T @ H @ basis
     Hkb = basis.T @ Hk @ basis                                   # (K, q, q)
     A = Hb - Hkb                                                 # without group k
