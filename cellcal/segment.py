@@ -7,6 +7,8 @@ least-squares refit and a threshold from the inliers' own spread):
 * ``stripe`` on a plane: a line in the sensor's x-z plane;
 * ``stripe`` on a sphere: a circle arc in the x-z plane, radius at most the sphere's;
 * ``cloud`` on a plane: a plane; ``cloud`` on a sphere: a sphere patch (radius as known);
+  a radius to be fitted within ``UNKNOWN_RADIUS_FACTOR`` of the header's (a flat background is
+  an infinite circle or sphere otherwise, and holds more points);
 * ``point``: one point per pose, nothing to segment.
 
 Clutter, background surfaces, speckle and edge spikes fall outside. A pose where the shape is
@@ -30,6 +32,7 @@ N_HYPOTHESES = 3000         # minimal samples per pose at most (99 % success at 
                             # for 3-point samples; as many as the best share found needs)
 SCORE_POINTS = 400          # points used to score hypotheses (all are classified at the end)
 FLOOR_M = 2e-5              # inlier threshold never below 20 um
+UNKNOWN_RADIUS_FACTOR = 2.0  # a radius to be fitted lies within this factor of the header's
 FIRST_THRESHOLD_M = 5e-4    # the RANSAC pass's threshold (before the inliers' spread is known)
 K_SIGMA = 5.0               # final threshold: this many robust sigma of the inliers
 MIN_SHARE = 0.10            # a shape with fewer than this share of the pose's points: not found
@@ -202,6 +205,13 @@ class _Model:
                 ok &= (h["r"] <= self.R * 1.05 + FIRST_THRESHOLD_M) & (h["r"] >= 0.05 * self.R)
             else:
                 ok &= np.abs(h["r"] - self.R) <= 0.2 * self.R + FIRST_THRESHOLD_M
+        elif self.R:
+            # a radius to be fitted is still about the header's: a background surface is a
+            # huge sphere (a flat one a line, an infinite circle) that would hold more points
+            top = self.R * UNKNOWN_RADIUS_FACTOR
+            ok &= h["r"] <= top * 1.05 + FIRST_THRESHOLD_M
+            if self.shape == "sphere":
+                ok &= h["r"] >= self.R / UNKNOWN_RADIUS_FACTOR
         ok &= np.linalg.norm(h["c"], axis=1) > 0
         return ok
 
@@ -210,7 +220,8 @@ class _Model:
             c, n = _plane_lsq(q)
             return {"n": n[None], "o": np.array([n @ c])}
         if self.shape == "circle":
-            c, r = _circle_lsq(q, self.R if (self.R is not None and self.known) else None)
+            c, r = _circle_lsq(q, None if not self.R else
+                               self.R if self.known else self.R * UNKNOWN_RADIUS_FACTOR)
             return {"c": c[None], "r": np.array([r])}
         c, r = _round_lsq(q, self.R if self.known else None)
         return {"c": c[None], "r": np.array([r])}
