@@ -180,15 +180,92 @@ def variance_components(Z1: np.ndarray, counts: np.ndarray, P: int, fit_noise: N
                         start: NoiseModel | None = None) -> NoiseModel | None:
     """Sensor, robot position and robot orientation variances ``theta = (s2, a, b)`` (m^2, m^2,
     rad^2) from the residuals of a fit weighted with ``fit_noise``, unbiased for the degrees of
-    freedom the fit took (MINQUE, iterated towards REML without refitting): a pose's
-    covariance is ``s2 I + a Gp Gp^T + b Gw Gw^T``, the fitted residuals are ``r = M e`` with
-    ``M = I - J H^+ J^T Sf^-1``, and each quadratic form ``y_k = r^T A_k r`` (``A_k = S^-1 V_k
-    S^-1`` at the current estimate S) has the expectation ``sum_l theta_l tr(A_k M V_l M^T)``,
-    solved for theta. A robot variance below ``FLOOR_SE`` of its standard error
+    freedom the fit took (MINQUE, iterated towards REML without refitting; the quadratic forms
+    are ``_quadratic_forms``'). A robot variance below ``FLOOR_SE`` of its standard error
     (``sqrt(2 (F^-1)_kk)``) is set there (it is not seen, which is not "none"), the others
-    refitted. The iteration starts at ``start`` (default ``fit_noise``). Every product is a
-    per-pose operator ``alpha I + G X G^T`` (X 6 x 6), so all of it
-    runs on the per-pose grams. None when the data cannot separate them."""
+    refitted. The iteration starts at ``start`` (default ``fit_noise``). None when the data
+    cannot separate them."""
+    forms = _quadratic_forms(Z1, counts, P, fit_noise)
+    if forms is None:
+        return None
+    noise = start or fit_noise
+    for _ in range(iterations):
+        sol = _floored_solve(*forms(noise))
+        if sol is None:
+            return None
+        theta, se = sol
+        noise = NoiseModel(float(np.sqrt(theta[0])), float(np.sqrt(theta[1])),
+                           float(np.sqrt(theta[2])))
+    # the sensor and robot position variances as their posterior means, nu / (nu - 2) times
+    # the estimate (nu = 2 theta^2 / var(theta), Satterthwaite; at most MAX_INFLATION): with
+    # few poses the estimate itself is uncertain and a one-sigma from it alone is too small on
+    # average (Student's t). The orientation part, seldom well determined, is floored instead.
+    nu = 2.0 * theta[:2] ** 2 / np.maximum(se[:2] ** 2, 1e-300)
+    f = np.where(nu > 2.0, nu / np.maximum(nu - 2.0, 1e-300), np.inf)
+    f = np.where(np.isfinite(se[:2]), np.minimum(f, MAX_INFLATION), 1.0)
+    return NoiseModel(float(np.sqrt(theta[0] * f[0])), float(np.sqrt(theta[1] * f[1])),
+                      float(np.sqrt(theta[2])))
+
+
+def minque_step(Z1: np.ndarray, counts: np.ndarray, P: int,
+                noise: NoiseModel) -> tuple[np.ndarray, np.ndarray] | None:
+    """One MINQUE step at ``noise`` on the residuals of a fit weighted with it: the variance
+    components ``theta~ = F^-1 y`` (sensor, robot position, robot orientation; m^2, m^2,
+    rad^2) and their standard errors ``sqrt(2 (F^-1)_kk)``, exact second moments if ``noise``
+    is the truth (a score test of it, with standard errors that come from ``noise`` and not
+    from an estimate). A standard error is NaN where the component is known no better than a
+    million times its size; None when the data cannot separate the components at all (no
+    robot part, or no robot columns)."""
+    if noise.plain:
+        return None
+    forms = _quadratic_forms(Z1, counts, P, noise)
+    if forms is None:
+        return None
+    F, y = forms(noise)
+    D = np.sqrt(np.abs(np.diag(F))) + 1e-300
+    try:
+        F_inv = np.linalg.inv(F / np.outer(D, D)) / np.outer(D, D)
+    except np.linalg.LinAlgError:
+        return None
+    if not np.all(np.isfinite(F_inv)):
+        return None
+    se = np.sqrt(np.maximum(2.0 * np.diag(F_inv), 0.0))
+    theta0 = np.array([noise.sensor_m, noise.robot_position_m, noise.robot_orientation_rad]) ** 2
+    return F_inv @ y, np.where(se < np.maximum(theta0, 1e-300) * 1e6, se, np.nan)
+
+
+def stated_scale_z(Z1: np.ndarray, counts: np.ndarray, P: int, stated: NoiseModel,
+                   n_params: int) -> tuple[float, float]:
+    """``stated_noise_z`` for one common scale (data that cannot separate the components): the
+    inliers' residual sum of squares of a fit weighted with ``stated`` against its expectation
+    under it (less the degrees of freedom the fit took). Returns (its distance in standard
+    deviations of that sum under ``stated``, the ratio sum / expectation)."""
+    sc = stated.robot_sqrt_cov
+    g = slice(1 + P, 7 + P)
+    GGs = Z1[:, g, g] * np.outer(sc, sc)                      # Gs^T Gs per pose
+    counts = np.asarray(counts, dtype=float)
+    s2 = stated.sensor_m ** 2
+    tr = np.trace(GGs, axis1=1, axis2=2)
+    N = float(counts.sum())
+    expected = (s2 * N + float(tr.sum())) * max(N - n_params, 1.0) / max(N, 1.0)
+    # a pose's covariance s2 I + Gs Gs^T: the variance of r^T r is 2 |Sigma|_F^2
+    frob2 = s2 ** 2 * counts + 2.0 * s2 * tr + np.einsum("nij,nij->n", GGs, GGs)
+    sd = float(np.sqrt(2.0 * frob2.sum()))
+    ss = float(Z1[:, 0, 0].sum())
+    if sd <= 0 or expected <= 0:
+        return float("nan"), float("nan")
+    return (ss - expected) / sd, ss / expected
+
+
+def _quadratic_forms(Z1: np.ndarray, counts: np.ndarray, P: int, fit_noise: NoiseModel):
+    """``forms(noise) -> (F (3, 3), y (3,))`` of the variance components (``theta = (s2, a,
+    b)``): a pose's covariance is ``s2 I + a Gp Gp^T + b Gw Gw^T``, the fitted residuals (of a
+    fit weighted with ``fit_noise``) are ``r = M e`` with ``M = I - J H^+ J^T Sf^-1``, and each
+    quadratic form ``y_k = r^T A_k r`` (``A_k = S^-1 V_k S^-1`` at ``noise``) has the
+    expectation ``sum_l theta_l F_kl``, ``F_kl = tr(A_k M V_l M^T)``. Every product is a
+    per-pose operator ``alpha I + G X G^T`` (X 6 x 6), so all of it runs on the per-pose grams
+    ``Z1`` (unweighted, inliers only; ``counts`` inliers per pose). None without the robot
+    columns."""
     n, Q, _ = Z1.shape
     if n == 0 or P + 7 != Q:
         return None
@@ -235,8 +312,8 @@ def variance_components(Z1: np.ndarray, counts: np.ndarray, P: int, fit_noise: N
     HNH = Hp @ np.stack(Nf) @ Hp                                 # (3, P, P)
     trGV = np.einsum("jnii->jn", XGV)
     trSQ = np.einsum("jnab,nba->jn", XSV, Qh)
-    noise = start or fit_noise
-    for _ in range(iterations):
+
+    def forms(noise: NoiseModel):
         S = _inverse_op(GG, noise)
         A = [mul(mul(S, v), S) for v in V]
         aA = np.stack([x[0] for x in A])
@@ -252,22 +329,9 @@ def variance_components(Z1: np.ndarray, counts: np.ndarray, P: int, fit_noise: N
             np.einsum("jnab,knba->kj", XSG, XA @ Qh)
         B = np.stack([sandwich(x) for x in A])
         T3 = np.einsum("jad,kda->kj", HNH, B)
-        F = T1 - 2.0 * T2 + T3
-        sol = _floored_solve(F, y)
-        if sol is None:
-            return None
-        theta, se = sol
-        noise = NoiseModel(float(np.sqrt(theta[0])), float(np.sqrt(theta[1])),
-                           float(np.sqrt(theta[2])))
-    # the sensor and robot position variances as their posterior means, nu / (nu - 2) times
-    # the estimate (nu = 2 theta^2 / var(theta), Satterthwaite; at most MAX_INFLATION): with
-    # few poses the estimate itself is uncertain and a one-sigma from it alone is too small on
-    # average (Student's t). The orientation part, seldom well determined, is floored instead.
-    nu = 2.0 * theta[:2] ** 2 / np.maximum(se[:2] ** 2, 1e-300)
-    f = np.where(nu > 2.0, nu / np.maximum(nu - 2.0, 1e-300), np.inf)
-    f = np.where(np.isfinite(se[:2]), np.minimum(f, MAX_INFLATION), 1.0)
-    return NoiseModel(float(np.sqrt(theta[0] * f[0])), float(np.sqrt(theta[1] * f[1])),
-                      float(np.sqrt(theta[2])))
+        return T1 - 2.0 * T2 + T3, y
+
+    return forms
 
 
 def _sfsf(a, Z1, P, W, GG, GJ):

@@ -62,21 +62,26 @@ def weights_at(lin, batch: Batch, noise: NoiseModel, loss: str) -> np.ndarray:
 
 
 def reestimate(problem, batch, lin, noise: NoiseModel,
-                start: NoiseModel | None = None) -> NoiseModel:
-    """Noise from the inliers of a fit weighted with ``noise``, judged on a scale no smaller
-    than the residuals' own robust spread (a start with too small a noise would otherwise keep
-    only the best-fitting poses and shrink the estimate further). ``start``: the noise model
-    whose components are estimated, when not ``noise``'s (a plain fit's residuals, the
-    per-pose model's components)."""
+               start: NoiseModel | None = None) -> NoiseModel:
+    """Noise from the inliers of a fit weighted with ``noise`` (``inlier_grams``). ``start``:
+    the noise model whose components are estimated, when not ``noise``'s (a plain fit's
+    residuals, the per-pose model's components)."""
+    Z1, counts = inlier_grams(batch, lin, noise)
+    return gls.estimate_noise(Z1, counts, lin.P, noise, problem.n_params, start=start)
+
+
+def inlier_grams(batch, lin, noise: NoiseModel) -> tuple[np.ndarray, np.ndarray]:
+    """(the unweighted grams of the inliers per pose, inliers per pose) of a fit weighted with
+    ``noise``, the inliers judged on a scale no smaller than the residuals' own robust spread
+    (a start with too small a noise would otherwise keep only the best-fitting poses and
+    shrink the estimate further)."""
     var = lin.variance(noise)
     z = gls.standardized(lin.r, var, batch.mask)
     med = float(median(np.abs(z[batch.mask]))) if batch.mask.any() else 0.0
     if med > 0.6745:
         z = z * (0.6745 / med)
     inliers = gls.robust_weights(z, batch.mask, "tukey") > 0
-    Z1 = lin.grams(inliers.astype(float))
-    return gls.estimate_noise(Z1, inliers.sum(axis=1), lin.P, noise, problem.n_params,
-                              start=start)
+    return lin.grams(inliers.astype(float)), inliers.sum(axis=1)
 
 
 def _lm(problem: Problem, batch: Batch, state: State, noise: NoiseModel, estimate: bool,
@@ -145,8 +150,8 @@ def _lm(problem: Problem, batch: Batch, state: State, noise: NoiseModel, estimat
 
 
 def local_fit(problem, batch, state, noise, estimate, max_iter=60, loss0="huber",
-         search: bool = False, stall: bool | None = None,
-         hold: Observability | None = None) -> LocalFit:
+              search: bool = False, stall: bool | None = None,
+              hold: Observability | None = None) -> LocalFit:
     """A local solve from ``state``, then the final noise estimate and covariance.
     ``loss0="tukey"`` skips the Huber stage (a start already at a minimum); ``search``: a
     start being compared with others (looser convergence, and ``stall``: a crawl stops it)."""
@@ -181,7 +186,7 @@ def held_at_first_guess(problem: Problem, batch: Batch, fit: LocalFit,
     dx_all = np.zeros(len(problem.all_names))
     dx_all[problem.free] = step
     held = local_fit(problem, batch, retract(problem, fit.state, dx_all), fit.noise, False,
-                max_iter=8, loss0="tukey", hold=fit.obs)
+                     max_iter=8, loss0="tukey", hold=fit.obs)
     # held directions are straight lines of a curved model: far along them it may fit no
     # longer (it may fit a little worse: a weak direction had fitted noise)
     (rms_h, n_h), (rms_f, n_f) = inlier_rms(held, batch), inlier_rms(fit, batch)

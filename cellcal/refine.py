@@ -14,6 +14,7 @@ from cellcal.empirical import jackknife
 from cellcal.local_fit import LocalFit, held_at_first_guess, local_fit
 from cellcal.model import Problem, State, residuals
 from cellcal.noise import NoiseModel
+from cellcal.noise_check import NoiseCheck
 from cellcal.observability import Observability
 from cellcal.result import SolveResult
 
@@ -64,12 +65,13 @@ def _jackknife_of(problem, batch, f: LocalFit, inliers: np.ndarray | None = None
 
 
 def refine_and_judge(problem, batch, sub, dataset, fits: dict, weights: str, empirical: bool,
-                     stated: NoiseModel | None, used_global: bool,
+                     check: NoiseCheck | None, used_global: bool,
                      state0: State | None = None) -> SolveResult:
     """Choose the weights by leave-one-pose-out prediction (``fits``: ``plain`` and ``model``
     local fits on the subsample ``sub``, or one ``given``), polish the chosen one on all points
     of ``batch``, add the jackknife one-sigma and the check of the header's noise against the
-    residuals."""
+    residuals (``check``, made on the per-pose model's fit; its estimate is the model's noise
+    unless the statement agrees)."""
     common = np.logical_and.reduce([f.weights > 0 for f in fits.values()])
     jks = {name: _jackknife_of(problem, sub, f, common) for name, f in fits.items()} \
         if empirical else {}
@@ -93,7 +95,8 @@ def refine_and_judge(problem, batch, sub, dataset, fits: dict, weights: str, emp
     polished = fit
     if sub is not batch:
         # the noise judged on the subsample is kept: what was chosen is what is polished
-        polished = local_fit(problem, batch, fit.state, fit.noise, False, max_iter=8, loss0="tukey")
+        polished = local_fit(problem, batch, fit.state, fit.noise, False, max_iter=8,
+                             loss0="tukey")
     if state0 is not None:
         polished = held_at_first_guess(problem, batch, polished, state0)
     if polished is not fit:
@@ -118,27 +121,10 @@ def refine_and_judge(problem, batch, sub, dataset, fits: dict, weights: str, emp
     if jk is not None:
         res.std_position_empirical, res.std_orientation_empirical = \
             _per_component(problem, jk.std_free, like)
-    if stated is not None and "model" in fits:
-        est = model_noise
-        ratio_s = est.sensor_m / max(stated.sensor_m, 1e-12)
-        rp = est.robot_position_m / max(stated.robot_position_m, 1e-12) \
-            if stated.robot_position_m > 0 else float("nan")
-        ro = est.robot_orientation_rad / max(stated.robot_orientation_rad, 1e-12) \
-            if stated.robot_orientation_rad > 0 else float("nan")
-        total_est = np.hypot(est.sensor_m, est.robot_position_m)
-        total_stated = np.hypot(stated.sensor_m, stated.robot_position_m)
-        ratio = total_est / max(total_stated, 1e-12)
-        agrees = 0.5 <= ratio_s <= 2.0 and 0.5 <= ratio <= 2.0
-        res.noise_check = {"stated": stated.to_dict(), "estimated": est.to_dict(),
-                           "ratio_sensor": ratio_s, "ratio_robot_position": rp,
-                           "ratio_robot_orientation": ro, "agrees": bool(agrees)}
-        if not agrees:
-            word = "optimistic" if ratio_s > 1 or ratio > 1 else "pessimistic"
-            res.warnings.append(
-                f"the header's noise (sensor {stated.sensor_m * 1e3:.4f} mm, robot "
-                f"{stated.robot_position_m * 1e3:.4f} mm) is {word}: the residuals say sensor "
-                f"{est.sensor_m * 1e3:.4f} mm, robot {est.robot_position_m * 1e3:.4f} mm / "
-                f"{np.degrees(est.robot_orientation_rad):.5f} deg; the estimate is used")
+    if check is not None:
+        res.noise_check = check.to_dict()
+        if not check.agrees:
+            res.warnings.append(check.warning())
     return res
 
 

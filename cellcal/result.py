@@ -48,6 +48,7 @@ class SolveResult:
     sensor_distortions: list = field(default_factory=list)  # [{"name", "amplitude", ...}]
     radius_check: dict | None = None   # {"stated_m", "fitted_m", "std_m", ..., "wrong"}
     noise_check: dict | None = None
+    noise_dof: float | None = None     # behind the robot position noise estimate, when used
     prediction_error: dict | None = None
     weights: str = "model"
     starts: list = field(default_factory=list)
@@ -102,6 +103,7 @@ class SolveResult:
             "noise": None if self.noise is None else self.noise.to_dict(),
             "noise_model": None if self.model_noise is None else self.model_noise.to_dict(),
             "noise_check": self.noise_check,
+            "noise_dof": self.noise_dof,
             "rejected_share": float(self.rejected_share),
             "skipped_poses": self.skipped_poses,
             "silent_poses": self.silent_poses,

@@ -24,6 +24,7 @@ from cellcal.errors import SolveError
 from cellcal.local_fit import LocalFit, local_fit, reestimate
 from cellcal.model import Batch, Problem, State, residuals
 from cellcal.noise import NoiseModel
+from cellcal.noise_check import check_stated, robot_degrees_of_freedom
 from cellcal.refine import refine_and_judge
 from cellcal.references import Sphere
 from cellcal.result import SolveResult
@@ -60,6 +61,7 @@ SUBSET_TRIES = 20         # the poses, and on this many random halves
 START_POINTS = 150        # points per pose used while comparing starts ...
 START_TOTAL = 30000       # ... and choosing the weights, at most this many in all (>= 20 a pose)
 SEARCH_POINTS = 50        # points per pose while several starts are compared
+MIN_NOISE_DOF = 5.0       # a robot noise estimated on fewer degrees of freedom: one-sigma in doubt
 
 
 class ClutterError(SolveError):
@@ -188,7 +190,7 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
     # several starts are compared on fewer points a pose; the best is refitted on ``sub``
     look = sub if one else sub.thin(SEARCH_POINTS)[0]
     cands = [Candidate(lbl, local_fit(problem, look, st, search, estimate, max_iter=30,
-                                 search=not one, stall=True)) for lbl, st in starts]
+                                      search=not one, stall=True)) for lbl, st in starts]
     score_all(cands, look)
     best = min(cands, key=lambda c: c.score)
     used_global = False
@@ -200,8 +202,9 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
             not plausible(best.fit, look, prior, shape_sigma) or (one and not single))):
         single = False
         for st in global_candidates(problem, look, state0):
-            cands.append(Candidate("orientation search", local_fit(problem, look, st, search,
-                                                              estimate, 30, search=True)))
+            cands.append(Candidate("orientation search",
+                                   local_fit(problem, look, st, search, estimate, 30,
+                                             search=True)))
         if problem.sensor_kind == "point":
             cands += _pose_subset_candidates(problem, look, state0, search)
         score_all(cands, look)
@@ -209,6 +212,7 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
         used_global = best.label in ("orientation search", "pose subset") or bool(global_start)
     # the weights are chosen on the subsample, then the chosen fit is polished on all points
     fits = {}
+    check = dof = None
     if fixed:
         fits["given"] = best.fit if single else \
             local_fit(problem, sub, best.fit.state, prior, False, loss0="tukey")
@@ -224,18 +228,35 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
             # is estimated there at once and the fit goes on with Tukey's weights
             plain = fits["plain"]
             start_noise = reestimate(problem, sub, plain.linearization(problem, sub),
-                                      plain.noise, start=model_prior)
+                                     plain.noise, start=model_prior)
             fits["model"] = local_fit(problem, sub, plain.state, start_noise, True, max_iter=40,
-                                 loss0="tukey")
-    res = refine_and_judge(problem, batch, sub, dataset, fits, weights, empirical, stated,
+                                      loss0="tukey")
+            if stated is not None:
+                # the statement tested on the fit it weights (what its test assumes); it stands
+                # when the residuals do not reject it
+                as_stated = local_fit(problem, sub, fits["model"].state, stated, False,
+                                      max_iter=40, loss0="tukey")
+                check = check_stated(problem, sub, as_stated, fits["model"].noise)
+                if check.agrees:
+                    fits["model"] = as_stated
+            if check is None or not check.agrees:
+                dof = robot_degrees_of_freedom(problem, sub, fits["model"])
+    res = refine_and_judge(problem, batch, sub, dataset, fits, weights, empirical, check,
                            used_global, state0)
+    if dof is not None:
+        res.noise_dof = dof
+        if dof < MIN_NOISE_DOF:
+            res.warnings.append(
+                f"the robot's noise is estimated from {len(dataset.samples)} poses with about "
+                f"{dof:.1f} degrees of freedom: the one-sigma may be several times too small; "
+                "state the robot's noise in the header (its data sheet) or record more poses")
     hold_pure_rotations(res, state0)
     res.starts = [{"start": c.label, "score": c.score, "converged": bool(c.fit.converged)}
                   for c in cands]
     anchor = fits.get("given") or fits["plain"]
     ambiguity(res, best, cands, problem, anchor=anchor.state,
                refine=lambda st: local_fit(problem, sub, st, anchor.noise, False,
-                                      loss0="tukey").state, batch=sub)
+                                           loss0="tukey").state, batch=sub)
     if not res.determines_nothing:
         _check_radius(res, problem, sub, anchor.noise)
     finish_diagnostics(res, problem, batch, n_total, shapes, dataset,
@@ -260,7 +281,7 @@ def _check_radius(res: SolveResult, problem: Problem, batch: Batch, noise: Noise
     # both fitted on ``batch`` under the same plain noise: the stated radius one step from the
     # result (polished under other weights, on all points), the free one to convergence
     stated = local_fit(problem, batch, State(res.sensor_pose, ref), noise, False, max_iter=1,
-                  loss0="tukey")
+                       loss0="tukey")
     fit = local_fit(free, batch, start, noise, False, max_iter=15, loss0="tukey")
     sd = fit.obs.std[list(free.free).index(len(free.all_names) - 1)]
     rms_s, rms_f = inlier_rms(stated, batch)[0], inlier_rms(fit, batch)[0]

@@ -31,9 +31,9 @@ def test_solve_json_follows_the_spec(capsys, tmp_path):
     spec = {"sensor_pose", "reference", "converged", "iterations", "rms", "max_abs", "std",
             "unobservable", "outliers"}
     added = {"exit", "std_empirical", "std_larger", "weights", "prediction_error", "noise",
-             "noise_model", "noise_check", "rejected_share", "skipped_poses", "silent_poses",
-             "residual_patterns", "sensor_distortions", "radius_check", "warnings", "ambiguous",
-             "alternatives", "clutter"}
+             "noise_model", "noise_check", "noise_dof", "rejected_share", "skipped_poses",
+             "silent_poses", "residual_patterns", "sensor_distortions", "radius_check",
+             "warnings", "ambiguous", "alternatives", "clutter"}
     assert set(res) == spec | added
     assert res["exit"] == 0 and res["ambiguous"] is None and res["clutter"] is None
     assert all(e >= m for e, m in zip(res["std_larger"]["position"], res["std"]["position"]))

@@ -1,0 +1,129 @@
+"""The header's noise checked against the residuals (``cellcal.noise_check``): a statement the
+residuals do not reject is the one used (a few poses' estimate of the robot's noise can be
+several times low by chance), one they reject is named per component and which way, and a
+noise estimated from few degrees of freedom is said to be uncertain."""
+
+import random
+
+import numpy as np
+import pytest
+
+from cellcal import gls
+from cellcal.dataset import read_dataset, write_dataset
+from cellcal.geometry import Pose
+from cellcal.linearization import linearize
+from cellcal.local_fit import inlier_grams, local_fit
+from cellcal.model import Batch, Problem, State
+from cellcal.noise import NoiseModel
+from cellcal.solver import solve
+from synthetic import add_clutter, make_dataset, pose_error
+
+TRUE = NoiseModel(1e-5, 3e-5, 2e-5)
+
+
+def test_the_score_test_is_calibrated_when_the_statement_is_true():
+    # residuals of fits weighted with the true noise: each component's distance from its
+    # statement is a standard normal variable (mean 0, spread 1), over many data sets
+    zs = []
+    for seed in range(40):
+        ds = make_dataset(kind="cloud", n_points=25, n_poses=12, seed=seed, noise=TRUE)
+        problem = Problem.from_header(ds.header)
+        batch = Batch.from_samples(ds.header.mount, ds.samples)
+        state = State(Pose.from_ur(ds.header.truth["sensor_pose"]), ds.header.reference)
+        fit = local_fit(problem, batch, state, TRUE, False)
+        lin = linearize(problem, batch, fit.state)
+        Z1, counts = inlier_grams(batch, lin, TRUE)
+        theta, se = gls.minque_step(Z1, counts, lin.P, TRUE)
+        theta0 = np.array([TRUE.sensor_m, TRUE.robot_position_m,
+                           TRUE.robot_orientation_rad]) ** 2
+        zs.append((theta - theta0) / se)
+    zs = np.array(zs)
+    # the robot parts: exactly as stated; the sensor part is smaller than stated here (the
+    # synthetic noise lies along the ray, its part along the surface normal is smaller)
+    assert np.all(np.abs(zs[:, 1:].mean(axis=0)) < 0.5), zs.mean(axis=0)
+    assert np.all((zs[:, 1:].std(axis=0) > 0.7) & (zs[:, 1:].std(axis=0) < 1.3)), zs.std(axis=0)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_true_statement_stands_with_few_poses(seed):
+    # six poses of a camera on a plane: the estimate of the robot's position noise rests on
+    # about two degrees of freedom and came out 3-7 times low in some seeds, which made the
+    # one-sigma 3-5 times too small (errors of 6-11 sigma, exit 0): the header's noise, which
+    # the residuals do not reject, is now the one used
+    ds = make_dataset(kind="cloud", n_points=100, n_poses=6, seed=seed, noise=TRUE)
+    res = solve(ds)
+    assert res.noise_check["agrees"] is True, res.noise_check
+    assert res.weights == "plain" or res.noise == TRUE
+    assert res.model_noise == TRUE
+    assert not any("header's noise" in w for w in res.warnings)
+    assert res.noise_dof is None                   # no estimate is used
+
+
+def test_few_poses_without_a_statement_say_the_one_sigma_is_uncertain():
+    ds = make_dataset(kind="cloud", n_points=100, n_poses=6, seed=1, noise=TRUE,
+                      header_noise=False)
+    res = solve(ds)
+    assert res.noise_dof is not None and res.noise_dof < 5
+    assert any(w.startswith("the robot's noise is estimated from 6 poses") for w in res.warnings)
+    many = solve(make_dataset(kind="cloud", n_points=100, n_poses=30, seed=1, noise=TRUE,
+                              header_noise=False))
+    assert many.noise_dof > 5
+    assert not any("robot's noise is estimated" in w for w in many.warnings)
+
+
+def test_an_optimistic_orientation_statement_is_named():
+    # sensor and robot position stated right, the robot's orientation 10 times too small: the
+    # total check passed it before (a ratio of 10 unsaid)
+    true = NoiseModel(1e-5, 3e-5, 3e-4)
+    ds = make_dataset(kind="cloud", reference="sphere", n_points=60, n_poses=20, seed=4,
+                      noise=true)
+    ds.header.noise = NoiseModel(1e-5, 3e-5, 3e-5).to_dict()
+    res = solve(ds)
+    assert res.noise_check["agrees"] is False
+    # (a sphere's points move alike under a turn and a shift: the position part is named too)
+    assert "robot_orientation" in res.noise_check["disagree"]
+    assert "sensor" not in res.noise_check["disagree"]
+    w = next(w for w in res.warnings if "header's noise" in w)
+    assert "robot orientation" in w and "is optimistic" in w
+
+
+def test_a_pessimistic_robot_statement_is_called_pessimistic():
+    # the robot 3 times better than stated, the sensor as stated: the sentence called such a
+    # header "optimistic" (its total was compared, not its parts)
+    ds = make_dataset(kind="cloud", n_points=25, n_poses=40, seed=5, noise=TRUE)
+    ds.header.noise = NoiseModel(1e-5, 9e-5, 2e-5).to_dict()
+    res = solve(ds)
+    assert "robot_position" in res.noise_check["disagree"]
+    assert res.noise_check["z"]["robot_position"] < -3.5
+    w = next(w for w in res.warnings if "header's noise" in w)
+    assert "is pessimistic" in w and "robot position" in w
+
+
+def test_the_one_sigma_does_not_depend_on_the_order_of_the_lines(tmp_path):
+    # 40 poses: the jackknife's 30 pose groups followed the file's order, and the reported
+    # one-sigma moved by up to 23 % when the lines were shuffled
+    ds = make_dataset(n_poses=40, seed=6, noise=TRUE)
+    a = tmp_path / "a.jsonl"
+    write_dataset(a, ds)
+    lines = a.read_text().splitlines()
+    body = lines[1:]
+    random.Random(0).shuffle(body)
+    b = tmp_path / "b.jsonl"
+    b.write_text("\n".join([lines[0]] + body) + "\n")
+    ra, rb = solve(read_dataset(a)), solve(read_dataset(b))
+    np.testing.assert_allclose(ra.std_position_empirical, rb.std_position_empirical, rtol=1e-6)
+    np.testing.assert_allclose(ra.std_orientation_empirical, rb.std_orientation_empirical,
+                               rtol=1e-6)
+    np.testing.assert_allclose(ra.std_position_larger, rb.std_position_larger, rtol=1e-6)
+
+
+def test_a_free_radius_is_not_taken_from_the_background():
+    # the radius to be fitted and a background plane behind the sphere in every pose: the
+    # per-pose search took the plane (an infinite circle holds more points) and the solve
+    # returned a sphere of metres
+    ds = add_clutter(make_dataset(reference="sphere", n_points=60, n_poses=15, seed=7,
+                                  radius_known=False), 0.6, seed=7)
+    res = solve(ds)
+    truth = ds.header.truth["reference"]["radius"]
+    assert abs(res.reference.radius - truth) < 1e-3, res.reference.radius
+    assert pose_error(ds, res.sensor_pose)[0] < 1e-3
