@@ -26,7 +26,7 @@ from cellcal.model import Batch, Problem, State
 TREND_SHARE = 0.5       # a trend explaining more than half the variance ...
 TREND_EXCESS = 3.0      # ... and larger than this many times the model's robot part
 TREND_POINTS = 200      # points per pose the trend is judged on (spread along the stripe)
-NOISE_WARNINGS = ("the header's noise", "the robot's noise is estimated")  # none for clutter
+NOISE_WARNINGS = ("the header's noise", "the noise is estimated from")  # none for clutter
 
 
 def _ids(dataset, rows) -> list:

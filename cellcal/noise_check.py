@@ -52,23 +52,23 @@ class NoiseCheck:
         """The sentence for a statement the residuals disagree with (None when they agree)."""
         if self.agrees:
             return None
-        parts, words = [], set()
+        words = {name: "optimistic" if self.z[name] > 0 else "pessimistic"
+                 for name in self.disagree}
+        mixed = len(set(words.values())) > 1
+        parts = []
         for name in self.disagree:
-            z = self.z[name]
-            word = "optimistic" if z > 0 else "pessimistic"
-            words.add(word)
+            how = f"{words[name]}, " if mixed else ""
+            how += f"{abs(self.z[name]):.1f} standard errors"
             if name == "scale":
-                total_s = np.hypot(self.stated.sensor_m, self.stated.robot_position_m)
-                parts.append(f"in all {_mm(total_s)} stated, the residuals say "
-                             f"{_mm(total_s * np.sqrt(max(self.variance_ratio[name], 0.0)))} "
-                             f"({word}, {abs(z):.1f} standard errors)")
+                total = np.hypot(self.stated.sensor_m, self.stated.robot_position_m)
+                said = total * np.sqrt(max(self.variance_ratio[name], 0.0))
+                parts.append(f"in all {_mm(total)} stated, the residuals say {_mm(said)} ({how})")
                 continue
             attr = _ATTRS[COMPONENTS.index(name)]
             fmt = _deg if name == "robot_orientation" else _mm
             parts.append(f"{name.replace('_', ' ')} {fmt(getattr(self.stated, attr))} stated, the "
-                         f"residuals say {fmt(getattr(self.estimated, attr))} ({word}, "
-                         f"{abs(z):.1f} standard errors)")
-        verdict = words.pop() if len(words) == 1 else "wrong"
+                         f"residuals say {fmt(getattr(self.estimated, attr))} ({how})")
+        verdict = "wrong" if mixed else next(iter(words.values()))
         return f"the header's noise is {verdict}: {'; '.join(parts)}; the estimate is used"
 
 
@@ -104,24 +104,26 @@ def check_stated(problem: Problem, batch: Batch, fit: LocalFit,
             ratio[name] = float((getattr(estimated, attr) / getattr(stated, attr)) ** 2) \
                 if t0 > 0 else float("nan")
     if split is None or z["sensor"] is None or z["robot_position"] is None:
-        # one common scale where the sensor and the robot's position cannot be told apart
+        # one common scale where the sensor and the robot's position cannot be told apart (one
+        # point a pose): the parts are not judged one by one
         v, r2 = gls.stated_scale_z(Z1, counts, lin.P, stated, problem.n_params)
-        z["scale"], ratio["scale"] = (float(v) if np.isfinite(v) else None), r2
+        z, ratio = {"scale": float(v) if np.isfinite(v) else None}, {"scale": r2}
     lo, hi = NOISE_FACTOR ** -2, NOISE_FACTOR ** 2
     disagree = [name for name, v in z.items() if v is not None and abs(v) > NOISE_Z
                 and (ratio[name] > hi if v > 0 else ratio[name] < lo)]
     return NoiseCheck(stated, estimated, z, ratio, disagree)
 
 
-def robot_degrees_of_freedom(problem: Problem, batch: Batch, fit: LocalFit) -> float | None:
-    """The degrees of freedom behind ``fit``'s estimate of the robot position variance
-    (Satterthwaite, ``2 theta^2 / var(theta)`` with the variance at the estimate); None when
-    the data cannot separate the components."""
+def estimate_degrees_of_freedom(problem: Problem, batch: Batch, fit: LocalFit) -> float:
+    """The degrees of freedom behind ``fit``'s noise estimate: its robot position variance's
+    (Satterthwaite, ``2 theta^2 / var(theta)`` with the variance at the estimate), or, where
+    the data estimate one common scale (one point a pose), the residuals' less the
+    parameters."""
     noise = fit.noise
     lin = fit.linearization(problem, batch)
     Z1, counts = inlier_grams(batch, lin, noise)
     split = gls.minque_step(Z1, counts, lin.P, noise)
-    if split is None or noise.robot_position_m <= 0 or not np.isfinite(split[1][1]) \
+    if split is None or not np.isfinite(split[1][0]) or not np.isfinite(split[1][1]) \
             or split[1][1] <= 0:
-        return None
+        return max(float(np.sum(counts)) - problem.n_params, 0.0)
     return float(2.0 * noise.robot_position_m ** 4 / split[1][1] ** 2)

@@ -24,7 +24,7 @@ from cellcal.errors import SolveError
 from cellcal.local_fit import LocalFit, local_fit, reestimate
 from cellcal.model import Batch, Problem, State, residuals
 from cellcal.noise import NoiseModel
-from cellcal.noise_check import check_stated, robot_degrees_of_freedom
+from cellcal.noise_check import check_stated, estimate_degrees_of_freedom
 from cellcal.refine import refine_and_judge
 from cellcal.references import Sphere
 from cellcal.result import SolveResult
@@ -240,16 +240,17 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
                 if check.agrees:
                     fits["model"] = as_stated
             if check is None or not check.agrees:
-                dof = robot_degrees_of_freedom(problem, sub, fits["model"])
+                dof = estimate_degrees_of_freedom(problem, sub, fits["model"])
     res = refine_and_judge(problem, batch, sub, dataset, fits, weights, empirical, check,
                            used_global, state0)
     if dof is not None:
         res.noise_dof = dof
         if dof < MIN_NOISE_DOF:
             res.warnings.append(
-                f"the robot's noise is estimated from {len(dataset.samples)} poses with about "
-                f"{dof:.1f} degrees of freedom: the one-sigma may be several times too small; "
-                "state the robot's noise in the header (its data sheet) or record more poses")
+                f"the noise is estimated from {len(dataset.samples)} poses with about {dof:.1f} "
+                "degrees of freedom: the one-sigma may be several times too small; state the "
+                "robot's and the sensor's noise in the header (their data sheets) or record "
+                "more poses")
     hold_pure_rotations(res, state0)
     res.starts = [{"start": c.label, "score": c.score, "converged": bool(c.fit.converged)}
                   for c in cands]

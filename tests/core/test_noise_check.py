@@ -64,11 +64,11 @@ def test_few_poses_without_a_statement_say_the_one_sigma_is_uncertain():
                       header_noise=False)
     res = solve(ds)
     assert res.noise_dof is not None and res.noise_dof < 5
-    assert any(w.startswith("the robot's noise is estimated from 6 poses") for w in res.warnings)
+    assert any(w.startswith("the noise is estimated from 6 poses") for w in res.warnings)
     many = solve(make_dataset(kind="cloud", n_points=100, n_poses=30, seed=1, noise=TRUE,
                               header_noise=False))
     assert many.noise_dof > 5
-    assert not any("robot's noise is estimated" in w for w in many.warnings)
+    assert not any("noise is estimated" in w for w in many.warnings)
 
 
 def test_an_optimistic_orientation_statement_is_named():
