@@ -1,12 +1,15 @@
 """The header's noise checked against the residuals.
 
-Each variance the header states (sensor, robot position, robot orientation) is put in standard
-errors from the statement by a score test at the stated noise (``gls.minque_step``): the
-standard errors are the ones the statement itself implies, so a variance that a few poses happen
-to underestimate is not called wrong for it. Data that cannot separate the components (one point
-a pose) test one common scale (``gls.stated_scale_z``). When every tested component agrees, the
-stated noise is the per-pose model's; otherwise the estimate is, and a warning names what
-disagrees and which way. Units: m and rad.
+Each variance the header states (sensor, robot position, robot orientation) is tested on the
+residuals of the fit it weights, over the points the per-pose model's own estimate keeps: one
+MINQUE step at the statement (``gls.minque_step``, a score test whose standard errors are the
+ones the statement itself implies, so a variance that a few poses happen to underestimate is
+not called wrong for it), its variance ratio made Gaussian by the cube root (Wilson-Hilferty:
+with a few degrees of freedom the ratio is skewed). Data that cannot separate the components
+(one point a pose) test one common scale (``gls.stated_scale_z``). A statement under which
+good points would be rejected disagrees too. When nothing disagrees, the stated noise is the
+per-pose model's; otherwise the estimate is, and a warning names what disagrees and which way.
+Units: m and rad.
 """
 
 from __future__ import annotations
@@ -22,6 +25,8 @@ from cellcal.noise import NoiseModel
 
 NOISE_Z = 3.5       # a component this many standard errors ...
 NOISE_FACTOR = 1.5  # ... and this factor (one-sigma) from its statement disagrees
+LOST_SHARE = 0.01   # a statement under which this share of the estimate's inliers is rejected
+MIN_TEST_DOF = 1.0  # below: too few degrees of freedom for the cube-root form
 COMPONENTS = ("sensor", "robot_position", "robot_orientation")
 _ATTRS = ("sensor_m", "robot_position_m", "robot_orientation_rad")
 
@@ -30,7 +35,8 @@ _ATTRS = ("sensor_m", "robot_position_m", "robot_orientation_rad")
 class NoiseCheck:
     stated: NoiseModel
     estimated: NoiseModel     # the per-pose model's estimate
-    z: dict                   # component (or "scale") -> standard errors from the statement
+    z: dict                   # component (or "scale") -> standard errors from the statement;
+                              # "rejects": the share of good points it would reject
     variance_ratio: dict      # component -> the estimate over the statement (variances)
     disagree: list            # the components that disagree
 
@@ -53,10 +59,14 @@ class NoiseCheck:
         if self.agrees:
             return None
         words = {name: "optimistic" if self.z[name] > 0 else "pessimistic"
-                 for name in self.disagree}
+                 for name in self.disagree}         # (rejecting good points: optimistic)
         mixed = len(set(words.values())) > 1
         parts = []
         for name in self.disagree:
+            if name == "rejects":
+                parts.append(f"it would reject {self.z[name]:.0%} of the points the residuals' "
+                             "own noise keeps")
+                continue
             how = f"{words[name]}, " if mixed else ""
             how += f"{abs(self.z[name]):.1f} standard errors"
             if name == "scale":
@@ -80,16 +90,19 @@ def _deg(v: float) -> str:
     return f"{np.degrees(v):.5f} deg"
 
 
-def check_stated(problem: Problem, batch: Batch, fit: LocalFit,
-                 estimated: NoiseModel) -> NoiseCheck:
-    """The noise ``fit`` is weighted with (the header's) tested on its residuals on ``batch``;
-    ``estimated``: the per-pose model's estimate. A component disagrees when the test puts it
-    more than ``NOISE_Z`` standard errors from its statement and the estimate a factor
-    ``NOISE_FACTOR`` from it the same way (a large data set tells a few per cent, which is not
-    a wrong data sheet)."""
-    stated = fit.noise
+def check_stated(problem: Problem, batch: Batch, fit: LocalFit, model: LocalFit) -> NoiseCheck:
+    """The noise ``fit`` is weighted with (the header's) tested on its residuals on ``batch``,
+    over the points the per-pose model's fit ``model`` (its noise estimated) keeps: a
+    statement too small would otherwise reject whole good poses and then agree with what is
+    left. A component disagrees when the test puts it more than ``NOISE_Z`` standard errors
+    from its statement and the estimate a factor ``NOISE_FACTOR`` from it the same way (a
+    large data set tells a few per cent, which is not a wrong data sheet); the statement
+    disagrees too when under it more than ``LOST_SHARE`` of the points the estimate keeps
+    would be rejected (``z["rejects"]``: that share)."""
+    stated, estimated = fit.noise, model.noise
     lin = fit.linearization(problem, batch)
-    Z1, counts = inlier_grams(batch, lin, stated)
+    keep = (model.weights > 0) & batch.mask
+    Z1, counts = lin.grams(keep.astype(float)), keep.sum(axis=1)
     z: dict = {}
     ratio: dict = {}
     split = gls.minque_step(Z1, counts, lin.P, stated)
@@ -98,7 +111,8 @@ def check_stated(problem: Problem, batch: Batch, fit: LocalFit,
         theta0 = np.array([getattr(stated, a) for a in _ATTRS]) ** 2
         for name, attr, t, t0, e in zip(COMPONENTS, _ATTRS, theta, theta0, se):
             # positive: the residuals say more noise (the statement is optimistic)
-            z[name] = float((t - t0) / e) if np.isfinite(e) and e > 0 else None
+            z[name] = _skew_free_z(t / t0, 2.0 * (t0 / e) ** 2) \
+                if np.isfinite(e) and e > 0 and t0 > 0 else None
             # how far: the estimate's (one step from a wrong statement misplaces noise between
             # components that the poses tell apart only weakly)
             ratio[name] = float((getattr(estimated, attr) / getattr(stated, attr)) ** 2) \
@@ -106,12 +120,32 @@ def check_stated(problem: Problem, batch: Batch, fit: LocalFit,
     if split is None or z["sensor"] is None or z["robot_position"] is None:
         # one common scale where the sensor and the robot's position cannot be told apart (one
         # point a pose): the parts are not judged one by one
-        v, r2 = gls.stated_scale_z(Z1, counts, lin.P, stated, problem.n_params)
-        z, ratio = {"scale": float(v) if np.isfinite(v) else None}, {"scale": r2}
+        _, r2, dof = gls.stated_scale_z(Z1, counts, lin.P, stated, problem.n_params)
+        z, ratio = {"scale": _skew_free_z(r2, dof)}, {"scale": r2}
     lo, hi = NOISE_FACTOR ** -2, NOISE_FACTOR ** 2
     disagree = [name for name, v in z.items() if v is not None and abs(v) > NOISE_Z
                 and (ratio[name] > hi if v > 0 else ratio[name] < lo)]
+    kept = int(keep.sum())
+    lost = kept - int(((fit.weights > 0) & keep).sum())
+    if kept and lost > LOST_SHARE * kept:
+        z["rejects"] = lost / kept
+        disagree.append("rejects")
     return NoiseCheck(stated, estimated, z, ratio, disagree)
+
+
+def _skew_free_z(ratio: float, dof: float) -> float | None:
+    """A variance ratio ``ratio`` (estimated over stated) with ``dof`` degrees of freedom as a
+    standard normal deviate: its chi-square distribution made Gaussian by the cube root
+    (Wilson-Hilferty). With a few degrees of freedom the ratio is skewed and a plain
+    ``(ratio - 1) / sqrt(2 / dof)`` called a true robot position optimistic in 2 % of 6-pose
+    data sets. Below ``MIN_TEST_DOF`` (a component the data barely see, where the cube root
+    fails) the plain form, which needs a ratio of ``1 + 3.5 sqrt(2 / dof)`` to disagree."""
+    if not (np.isfinite(ratio) and np.isfinite(dof)) or dof <= 0:
+        return None
+    if dof < MIN_TEST_DOF:
+        return float((ratio - 1.0) * np.sqrt(dof / 2.0))
+    c = 2.0 / (9.0 * dof)
+    return float((np.cbrt(max(ratio, 0.0)) - (1.0 - c)) / np.sqrt(c))
 
 
 def estimate_degrees_of_freedom(problem: Problem, batch: Batch, fit: LocalFit) -> float:

@@ -236,7 +236,7 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
                 # when the residuals do not reject it
                 as_stated = local_fit(problem, sub, fits["model"].state, stated, False,
                                       max_iter=40, loss0="tukey")
-                check = check_stated(problem, sub, as_stated, fits["model"].noise)
+                check = check_stated(problem, sub, as_stated, fits["model"])
                 if check.agrees:
                     fits["model"] = as_stated
             if check is None or not check.agrees:

@@ -127,3 +127,25 @@ def test_a_free_radius_is_not_taken_from_the_background():
     truth = ds.header.truth["reference"]["radius"]
     assert abs(res.reference.radius - truth) < 1e-3, res.reference.radius
     assert pose_error(ds, res.sensor_pose)[0] < 1e-3
+
+
+def test_a_statement_that_would_reject_good_poses_disagrees():
+    # the robot's position stated 5 times too small: under it whole good poses were rejected,
+    # and the test on what was left agreed (30 % of the points lost, the header kept)
+    ds = make_dataset(kind="cloud", n_points=25, n_poses=20, seed=9,
+                      noise=NoiseModel(1e-5, 1.5e-4, 2e-5))
+    ds.header.noise = TRUE.to_dict()
+    res = solve(ds)
+    assert res.noise_check["agrees"] is False
+    assert res.rejected_share < 0.05
+    assert any("header's noise is optimistic" in w for w in res.warnings)
+
+
+def test_the_skew_of_a_few_degrees_of_freedom_is_taken_out():
+    # chi-square with 2 degrees of freedom: its upper 2.3e-4 quantile over 2 is 8.38, which
+    # the plain (ratio - 1) / sqrt(2 / dof) puts at 7.4 standard errors; the cube root at 3.5
+    from cellcal.noise_check import _skew_free_z
+    q = -2.0 * np.log(2.3e-4) / 2.0
+    assert 3.2 < _skew_free_z(q, 2.0) < 3.8
+    assert abs(_skew_free_z(1.0 + 3.5 * np.sqrt(2 / 1e4), 1e4) - 3.5) < 0.1    # many: Gaussian
+    assert _skew_free_z(0.0, 50.0) < -3.5
