@@ -161,12 +161,27 @@ def local_fit(problem, batch, state, noise, estimate, max_iter=60, loss0="huber"
     if estimate:
         noise = reestimate(problem, batch, lin, noise)
     w = weights_at(lin, batch, noise, "tukey")
-    hard = (w > 0).astype(float)                         # inliers count fully for the cov
+    obs, cost = _observability(problem, batch, lin, state, w, noise)
+    return LocalFit(state, w, noise, obs, cost, iterations, conv, history, lin)
+
+
+def _observability(problem, batch, lin, state, weights, noise: NoiseModel):
+    """(the observability and covariance, the weighted cost) at ``lin`` with the inliers of
+    ``weights`` counted fully, under ``noise``."""
+    hard = (weights > 0).astype(float)
     ne = gls.normal_equations(lin.grams(gls.dinv(batch.mask, hard, noise)), problem.n_params,
                               noise)
     obs = analyse(ne.H, problem, characteristic_lengths(problem, batch, state), STD_LIMIT_M,
                   guess_std=first_guess_std(problem))
-    return LocalFit(state, w, noise, obs, ne.cost, iterations, conv, history, lin)
+    return obs, ne.cost
+
+
+def observability_at(problem, batch, fit: LocalFit, noise: NoiseModel) -> Observability:
+    """``fit``'s observability and covariance under another ``noise`` (its state and inliers
+    kept): the one-sigma a fit weighted with one noise model has when the spread is another's
+    (approximately: the weights' information, not a sandwich)."""
+    return _observability(problem, batch, fit.linearization(problem, batch), fit.state,
+                          fit.weights, noise)[0]
 
 
 def held_at_first_guess(problem: Problem, batch: Batch, fit: LocalFit,

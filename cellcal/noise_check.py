@@ -4,16 +4,18 @@ Each variance the header states (sensor, robot position, robot orientation) is t
 residuals of the fit it weights, over the points the per-pose model's own estimate keeps: one
 MINQUE step at the statement (``gls.minque_step``, a score test whose standard errors are the
 ones the statement itself implies, so a variance that a few poses happen to underestimate is
-not called wrong for it), its variance ratio made Gaussian by the cube root (Wilson-Hilferty:
-with a few degrees of freedom the ratio is skewed). Data that cannot separate the components
+not called wrong for it), a ratio above the statement judged on its chi-square tail (with a
+few degrees of freedom the ratio is skewed). Data that cannot separate the components
 (one point a pose) test one common scale (``gls.stated_scale_z``). A statement under which
-good points would be rejected disagrees too. When nothing disagrees, the stated noise is the
-per-pose model's; otherwise the estimate is, and a warning names what disagrees and which way.
+good points would be rejected disagrees too. When nothing disagrees, the per-pose model's noise
+is the statement, each part raised to the estimate where that is larger; otherwise the estimate,
+and a warning names what disagrees and which way.
 Units: m and rad.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,7 +28,7 @@ from cellcal.noise import NoiseModel
 NOISE_Z = 3.5       # a component this many standard errors ...
 NOISE_FACTOR = 1.5  # ... and this factor (one-sigma) from its statement disagrees
 LOST_SHARE = 0.01   # a statement under which this share of the estimate's inliers is rejected
-MIN_TEST_DOF = 1.0  # below: too few degrees of freedom for the cube-root form
+MIN_TAIL_DOF = 1.0  # a ratio on fewer degrees of freedom is judged in the plain form
 COMPONENTS = ("sensor", "robot_position", "robot_orientation")
 _ATTRS = ("sensor_m", "robot_position_m", "robot_orientation_rad")
 
@@ -43,6 +45,15 @@ class NoiseCheck:
     @property
     def agrees(self) -> bool:
         return not self.disagree
+
+    def raised(self) -> NoiseModel:
+        """The statement with each part raised to the estimate where that is larger (one common
+        scale where the parts were not told apart)."""
+        if "scale" in self.variance_ratio:
+            f = float(np.sqrt(max(self.variance_ratio["scale"], 1.0)))
+            return self.stated if f == 1.0 else self.stated.scaled(f, f)
+        return NoiseModel(*(max(getattr(self.stated, a), getattr(self.estimated, a))
+                            for a in _ATTRS))
 
     def to_dict(self) -> dict:
         est, st = self.estimated, self.stated
@@ -135,17 +146,68 @@ def check_stated(problem: Problem, batch: Batch, fit: LocalFit, model: LocalFit)
 
 def _skew_free_z(ratio: float, dof: float) -> float | None:
     """A variance ratio ``ratio`` (estimated over stated) with ``dof`` degrees of freedom as a
-    standard normal deviate: its chi-square distribution made Gaussian by the cube root
-    (Wilson-Hilferty). With a few degrees of freedom the ratio is skewed and a plain
-    ``(ratio - 1) / sqrt(2 / dof)`` called a true robot position optimistic in 2 % of 6-pose
-    data sets. Below ``MIN_TEST_DOF`` (a component the data barely see, where the cube root
-    fails) the plain form, which needs a ratio of ``1 + 3.5 sqrt(2 / dof)`` to disagree."""
+    standard normal deviate. Above 1 from its chi-square tail, ``P(chi2_dof > dof * ratio)``:
+    with a few degrees of freedom the ratio is skewed, and the plain ``(ratio - 1) /
+    sqrt(2 / dof)`` called a true robot position optimistic in 2 % of 6-pose data sets. Below
+    1 the plain form: the one-step estimate is a difference of quadratic forms that can fall to
+    0 and below, where a chi-square tail would call a true statement pessimistic. Below
+    ``MIN_TAIL_DOF`` (a part the poses barely see, such as a stripe's robot orientation) the
+    plain form too: a chi-square of so few degrees of freedom is no model of it (a robot
+    orientation stated 15 times too small scored 3.1 on that tail, 14 in the plain form, and
+    true statements at most 2-4)."""
     if not (np.isfinite(ratio) and np.isfinite(dof)) or dof <= 0:
         return None
-    if dof < MIN_TEST_DOF:
+    if ratio < 1.0 or dof < MIN_TAIL_DOF:
         return float((ratio - 1.0) * np.sqrt(dof / 2.0))
-    c = 2.0 / (9.0 * dof)
-    return float((np.cbrt(max(ratio, 0.0)) - (1.0 - c)) / np.sqrt(c))
+    return max(_upper_normal_quantile(_chi2_sf(dof * ratio, dof)), 0.0)
+
+
+def _chi2_sf(x: float, k: float) -> float:
+    """``P(chi2_k > x)``: the regularised upper incomplete gamma ``Q(k/2, x/2)``, by its series
+    below ``a + 1`` and its continued fraction above (Lentz)."""
+    a, y = 0.5 * k, 0.5 * x
+    if y <= 0.0:
+        return 1.0
+    front = math.exp(-y + a * math.log(y) - math.lgamma(a))
+    if y < a + 1.0:
+        term = total = 1.0 / a
+        n = a
+        for _ in range(1000):
+            n += 1.0
+            term *= y / n
+            total += term
+            if abs(term) < abs(total) * 1e-15:
+                break
+        return min(max(1.0 - front * total, 0.0), 1.0)
+    tiny = 1e-300
+    b = y + 1.0 - a
+    c, d = 1.0 / tiny, 1.0 / b
+    h = d
+    for i in range(1, 1000):
+        an = -i * (i - a)
+        b += 2.0
+        d = an * d + b
+        d = tiny if abs(d) < tiny else d
+        c = b + an / c
+        c = tiny if abs(c) < tiny else c
+        d = 1.0 / d
+        h *= d * c
+        if abs(d * c - 1.0) < 1e-15:
+            break
+    return min(max(front * h, 0.0), 1.0)
+
+
+def _upper_normal_quantile(p: float) -> float:
+    """``z`` with ``P(N(0, 1) > z) = p`` (Newton on ``erfc``)."""
+    p = min(max(p, 1e-300), 1.0 - 1e-16)
+    z = math.sqrt(-2.0 * math.log(p)) if p < 0.5 else 0.0
+    for _ in range(50):
+        f = 0.5 * math.erfc(z / math.sqrt(2.0)) - p
+        step = f / (math.exp(-0.5 * z * z) / math.sqrt(2.0 * math.pi))
+        z += step
+        if abs(step) < 1e-12 * max(1.0, abs(z)):
+            break
+    return z
 
 
 def estimate_degrees_of_freedom(problem: Problem, batch: Batch, fit: LocalFit) -> float:

@@ -11,7 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 from cellcal.empirical import jackknife
-from cellcal.local_fit import LocalFit, held_at_first_guess, local_fit
+from cellcal.local_fit import (LocalFit, held_at_first_guess, local_fit,
+                               observability_at)
 from cellcal.model import Problem, State, residuals
 from cellcal.noise import NoiseModel
 from cellcal.noise_check import NoiseCheck
@@ -104,8 +105,13 @@ def refine_and_judge(problem, batch, sub, dataset, fits: dict, weights: str, emp
         if empirical:
             jks[chosen] = _jackknife_of(problem, batch, fit)
     model_noise = fits["model"].noise if "model" in fits else fit.noise
+    # the one-sigma under a statement the residuals agree with: raised to the estimate where
+    # that is larger (the weights stay the statement's)
+    spread = check.raised() if check is not None and check.agrees else model_noise
     if chosen == "plain" and "model" in fits:
-        fit.obs = _sandwich(problem, batch, fit, model_noise)
+        fit.obs = _sandwich(problem, batch, fit, spread)
+    elif spread != fit.noise:
+        fit.obs = observability_at(problem, batch, fit, spread)
     res = _result(problem, batch, dataset, fit, used_global)
     res.weights = "plain" if chosen == "plain" else "model"
     res.model_noise = model_noise
@@ -123,6 +129,8 @@ def refine_and_judge(problem, batch, sub, dataset, fits: dict, weights: str, emp
             _per_component(problem, jk.std_free, like)
     if check is not None:
         res.noise_check = check.to_dict()
+        if check.agrees:
+            res.noise_check["one_sigma_noise"] = spread.to_dict()
         if not check.agrees:
             res.warnings.append(check.warning())
     return res

@@ -143,9 +143,30 @@ def test_a_statement_that_would_reject_good_poses_disagrees():
 
 def test_the_skew_of_a_few_degrees_of_freedom_is_taken_out():
     # chi-square with 2 degrees of freedom: its upper 2.3e-4 quantile over 2 is 8.38, which
-    # the plain (ratio - 1) / sqrt(2 / dof) puts at 7.4 standard errors; the cube root at 3.5
+    # the plain (ratio - 1) / sqrt(2 / dof) puts at 7.4 standard errors; its tail at 3.5
     from cellcal.noise_check import _skew_free_z
     q = -2.0 * np.log(2.3e-4) / 2.0
-    assert 3.2 < _skew_free_z(q, 2.0) < 3.8
+    assert abs(_skew_free_z(q, 2.0) - 3.5) < 0.01
     assert abs(_skew_free_z(1.0 + 3.5 * np.sqrt(2 / 1e4), 1e4) - 3.5) < 0.1    # many: Gaussian
-    assert _skew_free_z(0.0, 50.0) < -3.5
+    # below the statement the plain form: a one-step estimate at 0 with 6 degrees of freedom
+    # is 1.7 standard errors, not the chi-square's 4.2 (which called true headers pessimistic)
+    assert abs(_skew_free_z(0.0, 6.0) + np.sqrt(3.0)) < 1e-9
+
+
+def test_the_one_sigma_of_an_agreeing_statement_is_raised_to_a_larger_estimate():
+    # a statement the residuals cannot reject may still be smaller than what they say (a
+    # radius 10 % off reads as noise a point sensor's few poses cannot pin down): the weights
+    # stay the statement's, the one-sigma is the larger of the two
+    ds = make_dataset(n_poses=12, seed=10, noise=TRUE)
+    stated = NoiseModel(1e-5, 2.2e-5, 2e-5)
+    ds.header.noise = stated.to_dict()
+    res = solve(ds)
+    nc = res.noise_check
+    assert nc["agrees"] is True
+    raised = nc["one_sigma_noise"]
+    for part in ("sensor", "robot_position", "robot_orientation"):
+        assert raised[part] == max(nc["stated"][part], nc["estimated"][part])
+    assert raised["robot_position"] > stated.robot_position_m        # the estimate is larger
+    assert res.noise == stated                                       # the weights
+    given = solve(ds, noise=stated)                                  # trusted as given
+    assert np.all(np.array(res.std_position) >= 0.999 * np.array(given.std_position))
