@@ -7,9 +7,10 @@ ones the statement itself implies, so a variance that a few poses happen to unde
 not called wrong for it), a ratio above the statement judged on its chi-square tail (with a
 few degrees of freedom the ratio is skewed). Data that cannot separate the components
 (one point a pose) test one common scale (``gls.stated_scale_z``). A statement under which
-good points would be rejected disagrees too. When nothing disagrees, the per-pose model's noise
-is the statement, each part raised to the estimate where that is larger; otherwise the estimate,
-and a warning names what disagrees and which way.
+good points would be rejected disagrees too. When nothing disagrees, the statement weights the
+per-pose model's fit, and its one-sigma is taken under the statement scaled up by the residuals'
+overall size where that is larger (the Birge ratio); otherwise the estimate is used, and a
+warning names what disagrees and which way.
 Units: m and rad.
 """
 
@@ -41,19 +42,20 @@ class NoiseCheck:
                               # "rejects": the share of good points it would reject
     variance_ratio: dict      # component -> the estimate over the statement (variances)
     disagree: list            # the components that disagree
+    scale_ratio: float = float("nan")   # the inliers' sum of squares over its expectation
 
     @property
     def agrees(self) -> bool:
         return not self.disagree
 
     def raised(self) -> NoiseModel:
-        """The statement with each part raised to the estimate where that is larger (one common
-        scale where the parts were not told apart)."""
-        if "scale" in self.variance_ratio:
-            f = float(np.sqrt(max(self.variance_ratio["scale"], 1.0)))
-            return self.stated if f == 1.0 else self.stated.scaled(f, f)
-        return NoiseModel(*(max(getattr(self.stated, a), getattr(self.estimated, a))
-                            for a in _ATTRS))
+        """The statement scaled up by the residuals' overall size where that is larger than it
+        says (the Birge ratio, ``sqrt(sum r^2 / its expectation)`` when above 1): a statement
+        right in spread, blind to a wrong radius or a distorted sensor, would otherwise give a
+        one-sigma the residuals themselves contradict. Parts the poses barely see are not
+        raised on their own: their estimates scatter tenfold."""
+        f = float(np.sqrt(max(self.scale_ratio, 1.0))) if np.isfinite(self.scale_ratio) else 1.0
+        return self.stated if f == 1.0 else self.stated.scaled(f, f)
 
     def to_dict(self) -> dict:
         est, st = self.estimated, self.stated
@@ -128,10 +130,10 @@ def check_stated(problem: Problem, batch: Batch, fit: LocalFit, model: LocalFit)
             # components that the poses tell apart only weakly)
             ratio[name] = float((getattr(estimated, attr) / getattr(stated, attr)) ** 2) \
                 if t0 > 0 else float("nan")
+    _, r2, dof = gls.stated_scale_z(Z1, counts, lin.P, stated, problem.n_params)
     if split is None or z["sensor"] is None or z["robot_position"] is None:
         # one common scale where the sensor and the robot's position cannot be told apart (one
         # point a pose): the parts are not judged one by one
-        _, r2, dof = gls.stated_scale_z(Z1, counts, lin.P, stated, problem.n_params)
         z, ratio = {"scale": _skew_free_z(r2, dof)}, {"scale": r2}
     lo, hi = NOISE_FACTOR ** -2, NOISE_FACTOR ** 2
     disagree = [name for name, v in z.items() if v is not None and abs(v) > NOISE_Z
@@ -141,7 +143,7 @@ def check_stated(problem: Problem, batch: Batch, fit: LocalFit, model: LocalFit)
     if kept and lost > LOST_SHARE * kept:
         z["rejects"] = lost / kept
         disagree.append("rejects")
-    return NoiseCheck(stated, estimated, z, ratio, disagree)
+    return NoiseCheck(stated, estimated, z, ratio, disagree, r2)
 
 
 def _skew_free_z(ratio: float, dof: float) -> float | None:

@@ -153,20 +153,28 @@ def test_the_skew_of_a_few_degrees_of_freedom_is_taken_out():
     assert abs(_skew_free_z(0.0, 6.0) + np.sqrt(3.0)) < 1e-9
 
 
-def test_the_one_sigma_of_an_agreeing_statement_is_raised_to_a_larger_estimate():
-    # a statement the residuals cannot reject may still be smaller than what they say (a
-    # radius 10 % off reads as noise a point sensor's few poses cannot pin down): the weights
-    # stay the statement's, the one-sigma is the larger of the two
-    ds = make_dataset(n_poses=12, seed=10, noise=TRUE)
-    stated = NoiseModel(1e-5, 2.2e-5, 2e-5)
-    ds.header.noise = stated.to_dict()
+def test_the_one_sigma_of_an_agreeing_statement_is_raised_by_the_residuals_size():
+    # a point sensor, the sphere's radius 5 % off: the residuals are larger than the true noise
+    # says, but on 15 poses not significantly. The statement weights the fit, and its
+    # one-sigma is scaled by the residuals' overall size (the Birge ratio): with the statement
+    # alone, a radius 10 % off gave a 6.7 sigma error
+    from cellcal.references import Sphere
+    ds = make_dataset(kind="point", reference="sphere", n_points=1, n_poses=15, seed=0)
+    ref = ds.header.reference
+    ds.header.reference = Sphere(ref.center, ref.radius * 1.05, True)
     res = solve(ds)
     nc = res.noise_check
     assert nc["agrees"] is True
-    raised = nc["one_sigma_noise"]
-    for part in ("sensor", "robot_position", "robot_orientation"):
-        assert raised[part] == max(nc["stated"][part], nc["estimated"][part])
-    assert raised["robot_position"] > stated.robot_position_m        # the estimate is larger
-    assert res.noise == stated                                       # the weights
-    given = solve(ds, noise=stated)                                  # trusted as given
-    assert np.all(np.array(res.std_position) >= 0.999 * np.array(given.std_position))
+    f = np.array(list(nc["one_sigma_noise"].values())) / np.array(list(nc["stated"].values()))
+    assert np.allclose(f, f[0]) and f[0] > 1.5                       # one common scale
+    given = solve(ds, noise=NoiseModel.from_header(nc["stated"]))   # trusted as given
+    s, g = (np.array(r.std_position + r.std_orientation, dtype=float) for r in (res, given))
+    ok = np.isfinite(s) & np.isfinite(g)
+    assert np.allclose(s[ok], f[0] * g[ok], rtol=0.05)
+
+
+def test_a_statement_the_residuals_are_smaller_than_is_not_raised():
+    ds = make_dataset(n_poses=20, seed=11, noise=TRUE)
+    res = solve(ds)
+    assert res.noise_check["agrees"] is True
+    assert res.noise_check["one_sigma_noise"] == TRUE.to_dict()
