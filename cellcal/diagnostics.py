@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from cellcal import noise_check
 from cellcal.distortion import sensor_distortions
 from cellcal.linearization import AffineLinearization, affine, linearize, moments
 from cellcal.model import Batch, Problem, State
@@ -26,7 +27,6 @@ from cellcal.model import Batch, Problem, State
 TREND_SHARE = 0.5       # a trend explaining more than half the variance ...
 TREND_EXCESS = 3.0      # ... and larger than this many times the model's robot part
 TREND_POINTS = 200      # points per pose the trend is judged on (spread along the stripe)
-NOISE_WARNINGS = ("the header's noise", "the noise is estimated from")  # none for clutter
 
 
 def _ids(dataset, rows) -> list:
@@ -133,7 +133,7 @@ def finish_diagnostics(res, problem: Problem, batch: Batch, n_total: int, shapes
         res.std_position_empirical = res.std_orientation_empirical = [None] * 3
         res.noise_check = res.noise = res.model_noise = res.prediction_error = None
         res.noise_dof = None
-        res.warnings = [w for w in res.warnings if not w.startswith(NOISE_WARNINGS)]
+        res.warnings = [w for w in res.warnings if not w.startswith(noise_check.WARNINGS)]
     noise = res.model_noise or res.noise
     if noise is not None:
         res.residual_patterns = residual_patterns(problem, batch, State(res.sensor_pose,

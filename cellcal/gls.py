@@ -234,13 +234,12 @@ def minque_step(Z1: np.ndarray, counts: np.ndarray, P: int,
     return F_inv @ y, np.where(se < np.maximum(theta0, 1e-300) * 1e6, se, np.nan)
 
 
-def stated_scale_z(Z1: np.ndarray, counts: np.ndarray, P: int, stated: NoiseModel,
-                   n_params: int) -> tuple[float, float, float]:
-    """``stated_noise_z`` for one common scale (data that cannot separate the components): the
-    inliers' residual sum of squares of a fit weighted with ``stated`` against its expectation
-    under it (less the degrees of freedom the fit took). Returns (its distance in standard
-    deviations of that sum under ``stated``, the ratio sum / expectation, its degrees of
-    freedom ``2 expectation^2 / variance``)."""
+def stated_scale(Z1: np.ndarray, counts: np.ndarray, P: int, stated: NoiseModel,
+                 n_params: int) -> tuple[float, float]:
+    """One common scale of ``stated`` (where the data cannot separate the components): the
+    inliers' residual sum of squares of a fit weighted with it over its expectation under it
+    (less the degrees of freedom the fit took), and that ratio's degrees of freedom
+    ``2 expectation^2 / variance``."""
     sc = stated.robot_sqrt_cov
     g = slice(1 + P, 7 + P)
     GGs = Z1[:, g, g] * np.outer(sc, sc)                      # Gs^T Gs per pose
@@ -252,10 +251,9 @@ def stated_scale_z(Z1: np.ndarray, counts: np.ndarray, P: int, stated: NoiseMode
     # a pose's covariance s2 I + Gs Gs^T: the variance of r^T r is 2 |Sigma|_F^2
     frob2 = s2 ** 2 * counts + 2.0 * s2 * tr + np.einsum("nij,nij->n", GGs, GGs)
     sd = float(np.sqrt(2.0 * frob2.sum()))
-    ss = float(Z1[:, 0, 0].sum())
     if sd <= 0 or expected <= 0:
-        return float("nan"), float("nan"), float("nan")
-    return (ss - expected) / sd, ss / expected, 2.0 * (expected / sd) ** 2
+        return float("nan"), float("nan")
+    return float(Z1[:, 0, 0].sum()) / expected, 2.0 * (expected / sd) ** 2
 
 
 def _quadratic_forms(Z1: np.ndarray, counts: np.ndarray, P: int, fit_noise: NoiseModel):

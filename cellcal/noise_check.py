@@ -6,7 +6,7 @@ MINQUE step at the statement (``gls.minque_step``, a score test whose standard e
 ones the statement itself implies, so a variance that a few poses happen to underestimate is
 not called wrong for it), a ratio above the statement judged on its chi-square tail (with a
 few degrees of freedom the ratio is skewed). Data that cannot separate the components
-(one point a pose) test one common scale (``gls.stated_scale_z``). A statement under which
+(one point a pose) test one common scale (``gls.stated_scale``). A statement under which
 good points would be rejected disagrees too. When nothing disagrees, the statement weights the
 per-pose model's fit, and its one-sigma is taken under the statement scaled up by the residuals'
 overall size where that is larger (the Birge ratio); otherwise the estimate is used, and a
@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cellcal import gls
+from cellcal.formatting import deg, mm
 from cellcal.local_fit import LocalFit, inlier_grams
 from cellcal.model import Batch, Problem
 from cellcal.noise import NoiseModel
@@ -30,6 +31,8 @@ NOISE_Z = 3.5       # a component this many standard errors ...
 NOISE_FACTOR = 1.5  # ... and this factor (one-sigma) from its statement disagrees
 LOST_SHARE = 0.01   # a statement under which this share of the estimate's inliers is rejected
 MIN_TAIL_DOF = 1.0  # a ratio on fewer degrees of freedom is judged in the plain form
+MIN_NOISE_DOF = 5.0  # an estimate on fewer degrees of freedom: its one-sigma is in doubt
+WARNINGS = ("the header's noise", "the noise is estimated from")   # how the sentences begin
 COMPONENTS = ("sensor", "robot_position", "robot_orientation")
 _ATTRS = ("sensor_m", "robot_position_m", "robot_orientation_rad")
 
@@ -65,7 +68,8 @@ class NoiseCheck:
                 "ratio_sensor": ratio["sensor"],
                 "ratio_robot_position": ratio["robot_position"],
                 "ratio_robot_orientation": ratio["robot_orientation"],
-                "z": dict(self.z), "disagree": list(self.disagree), "agrees": self.agrees}
+                "z": dict(self.z), "disagree": list(self.disagree), "agrees": self.agrees,
+                **({"one_sigma_noise": self.raised().to_dict()} if self.agrees else {})}
 
     def warning(self) -> str | None:
         """The sentence for a statement the residuals disagree with (None when they agree)."""
@@ -85,22 +89,16 @@ class NoiseCheck:
             if name == "scale":
                 total = np.hypot(self.stated.sensor_m, self.stated.robot_position_m)
                 said = total * np.sqrt(max(self.variance_ratio[name], 0.0))
-                parts.append(f"in all {_mm(total)} stated, the residuals say {_mm(said)} ({how})")
+                parts.append(f"in all {mm(total, 4)} stated, the residuals say {mm(said, 4)} "
+                             f"({how})")
                 continue
             attr = _ATTRS[COMPONENTS.index(name)]
-            fmt = _deg if name == "robot_orientation" else _mm
+            def fmt(v: float) -> str:
+                return deg(v, 5) if name == "robot_orientation" else mm(v, 4)
             parts.append(f"{name.replace('_', ' ')} {fmt(getattr(self.stated, attr))} stated, the "
                          f"residuals say {fmt(getattr(self.estimated, attr))} ({how})")
         verdict = "wrong" if mixed else next(iter(words.values()))
-        return f"the header's noise is {verdict}: {'; '.join(parts)}; the estimate is used"
-
-
-def _mm(v: float) -> str:
-    return f"{v * 1e3:.4f} mm"
-
-
-def _deg(v: float) -> str:
-    return f"{np.degrees(v):.5f} deg"
+        return f"{WARNINGS[0]} is {verdict}: {'; '.join(parts)}; the estimate is used"
 
 
 def check_stated(problem: Problem, batch: Batch, fit: LocalFit, model: LocalFit) -> NoiseCheck:
@@ -130,7 +128,7 @@ def check_stated(problem: Problem, batch: Batch, fit: LocalFit, model: LocalFit)
             # components that the poses tell apart only weakly)
             ratio[name] = float((getattr(estimated, attr) / getattr(stated, attr)) ** 2) \
                 if t0 > 0 else float("nan")
-    _, r2, dof = gls.stated_scale_z(Z1, counts, lin.P, stated, problem.n_params)
+    r2, dof = gls.stated_scale(Z1, counts, lin.P, stated, problem.n_params)
     if split is None or z["sensor"] is None or z["robot_position"] is None:
         # one common scale where the sensor and the robot's position cannot be told apart (one
         # point a pose): the parts are not judged one by one
@@ -225,3 +223,13 @@ def estimate_degrees_of_freedom(problem: Problem, batch: Batch, fit: LocalFit) -
             or split[1][1] <= 0:
         return max(float(np.sum(counts)) - problem.n_params, 0.0)
     return float(2.0 * noise.robot_position_m ** 4 / split[1][1] ** 2)
+
+
+def few_degrees_warning(n_poses: int, dof: float | None) -> str | None:
+    """The sentence for a noise estimated on fewer than ``MIN_NOISE_DOF`` degrees of freedom
+    (None otherwise)."""
+    if dof is None or dof >= MIN_NOISE_DOF:
+        return None
+    return (f"{WARNINGS[1]} {n_poses} poses with about {dof:.1f} degrees of freedom: the "
+            "one-sigma may be several times too small; state the robot's and the sensor's "
+            "noise in the header (their data sheets) or record more poses")

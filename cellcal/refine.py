@@ -105,8 +105,8 @@ def refine_and_judge(problem, batch, sub, dataset, fits: dict, weights: str, emp
         if empirical:
             jks[chosen] = _jackknife_of(problem, batch, fit)
     model_noise = fits["model"].noise if "model" in fits else fit.noise
-    # the one-sigma under a statement the residuals agree with: raised to the estimate where
-    # that is larger (the weights stay the statement's)
+    # the one-sigma under a statement the residuals agree with: scaled by their overall size
+    # where that is larger (the weights stay the statement's)
     spread = check.raised() if check is not None and check.agrees else model_noise
     if chosen == "plain" and "model" in fits:
         fit.obs = _sandwich(problem, batch, fit, spread)
@@ -129,8 +129,6 @@ def refine_and_judge(problem, batch, sub, dataset, fits: dict, weights: str, emp
             _per_component(problem, jk.std_free, like)
     if check is not None:
         res.noise_check = check.to_dict()
-        if check.agrees:
-            res.noise_check["one_sigma_noise"] = spread.to_dict()
         if not check.agrees:
             res.warnings.append(check.warning())
     return res

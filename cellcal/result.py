@@ -48,7 +48,7 @@ class SolveResult:
     sensor_distortions: list = field(default_factory=list)  # [{"name", "amplitude", ...}]
     radius_check: dict | None = None   # {"stated_m", "fitted_m", "std_m", ..., "wrong"}
     noise_check: dict | None = None
-    noise_dof: float | None = None     # behind the robot position noise estimate, when used
+    noise_dof: float | None = None     # behind the noise estimate, when it is used
     prediction_error: dict | None = None
     weights: str = "model"
     starts: list = field(default_factory=list)

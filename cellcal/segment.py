@@ -157,6 +157,14 @@ class _Model:
                   "sphere": 3 if (radius_known and radius) else 4}[shape]
         self.min_share = MIN_SHARE_SURFACE if shape in ("plane", "sphere") else MIN_SHARE
 
+    @property
+    def max_radius(self) -> float | None:
+        """The largest radius a hypothesis may have: the known one, or a radius to be fitted
+        within ``UNKNOWN_RADIUS_FACTOR`` of the header's (None without one)."""
+        if not self.R:
+            return None
+        return self.R if self.known else self.R * UNKNOWN_RADIUS_FACTOR
+
     def coords(self, p: np.ndarray) -> np.ndarray:
         return p[:, [0, 2]] if self.shape in ("line", "circle") else p
 
@@ -208,8 +216,7 @@ class _Model:
         elif self.R:
             # a radius to be fitted is still about the header's: a background surface is a
             # huge sphere (a flat one a line, an infinite circle) that would hold more points
-            top = self.R * UNKNOWN_RADIUS_FACTOR
-            ok &= h["r"] <= top * 1.05 + FIRST_THRESHOLD_M
+            ok &= h["r"] <= self.max_radius * 1.05 + FIRST_THRESHOLD_M
             if self.shape == "sphere":
                 ok &= h["r"] >= self.R / UNKNOWN_RADIUS_FACTOR
         ok &= np.linalg.norm(h["c"], axis=1) > 0
@@ -220,8 +227,7 @@ class _Model:
             c, n = _plane_lsq(q)
             return {"n": n[None], "o": np.array([n @ c])}
         if self.shape == "circle":
-            c, r = _circle_lsq(q, None if not self.R else
-                               self.R if self.known else self.R * UNKNOWN_RADIUS_FACTOR)
+            c, r = _circle_lsq(q, self.max_radius)
             return {"c": c[None], "r": np.array([r])}
         c, r = _round_lsq(q, self.R if self.known else None)
         return {"c": c[None], "r": np.array([r])}

@@ -24,7 +24,8 @@ from cellcal.errors import SolveError
 from cellcal.local_fit import LocalFit, local_fit, reestimate
 from cellcal.model import Batch, Problem, State, residuals
 from cellcal.noise import NoiseModel
-from cellcal.noise_check import check_stated, estimate_degrees_of_freedom
+from cellcal.noise_check import (check_stated, estimate_degrees_of_freedom,
+                                  few_degrees_warning)
 from cellcal.refine import refine_and_judge
 from cellcal.references import Sphere
 from cellcal.result import SolveResult
@@ -61,7 +62,6 @@ SUBSET_TRIES = 20         # the poses, and on this many random halves
 START_POINTS = 150        # points per pose used while comparing starts ...
 START_TOTAL = 30000       # ... and choosing the weights, at most this many in all (>= 20 a pose)
 SEARCH_POINTS = 50        # points per pose while several starts are compared
-MIN_NOISE_DOF = 5.0       # a robot noise estimated on fewer degrees of freedom: one-sigma in doubt
 
 
 class ClutterError(SolveError):
@@ -233,7 +233,7 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
                                       loss0="tukey")
             if stated is not None:
                 # the statement tested on the fit it weights (what its test assumes); it stands
-                # when the residuals do not reject it
+                # when the residuals do not reject it (its one-sigma: ``NoiseCheck.raised``)
                 as_stated = local_fit(problem, sub, fits["model"].state, stated, False,
                                       max_iter=40, loss0="tukey")
                 check = check_stated(problem, sub, as_stated, fits["model"])
@@ -243,14 +243,10 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
                 dof = estimate_degrees_of_freedom(problem, sub, fits["model"])
     res = refine_and_judge(problem, batch, sub, dataset, fits, weights, empirical, check,
                            used_global, state0)
-    if dof is not None:
-        res.noise_dof = dof
-        if dof < MIN_NOISE_DOF:
-            res.warnings.append(
-                f"the noise is estimated from {len(dataset.samples)} poses with about {dof:.1f} "
-                "degrees of freedom: the one-sigma may be several times too small; state the "
-                "robot's and the sensor's noise in the header (their data sheets) or record "
-                "more poses")
+    res.noise_dof = dof
+    few = few_degrees_warning(len(dataset.samples), dof)
+    if few:
+        res.warnings.append(few)
     hold_pure_rotations(res, state0)
     res.starts = [{"start": c.label, "score": c.score, "converged": bool(c.fit.converged)}
                   for c in cands]
