@@ -19,6 +19,7 @@ from cellcal.model import Problem
 
 RELATIVE_TOL = 1e-9
 STD_LIMIT_M = 0.005       # a direction known worse than 5 mm (metre-equivalent) is undetermined
+ZERO_COLUMN = 1e-10       # a parameter's sqrt information below this times the best's: none
 SHARE_TOL = 0.05          # a parameter with more than this share of a null direction: std None
 
 
@@ -160,7 +161,9 @@ def analyse(H: np.ndarray, problem: Problem, lengths: np.ndarray | None = None,
     L = np.ones(P) if lengths is None else np.asarray(lengths, dtype=float)
     He = H / np.outer(L, L)                                        # metre-equivalent units
     d = np.sqrt(np.clip(np.diag(He), 0.0, None))
-    zero_cols = d <= 1e-300 * (d.max() if d.size else 1.0)
+    # a column this far below the best holds rounding, not information (a point sensor's
+    # reading written as [1e-17, 0, d] gives the turn about the beam such a column)
+    zero_cols = d <= ZERO_COLUMN * (d.max() if d.size else 1.0)
     S = np.where(zero_cols, 0.0, 1.0 / np.where(zero_cols, 1.0, d))
     null = [np.eye(P)[k] for k in np.where(zero_cols)[0]]        # no information at all
     live = np.where(~zero_cols)[0]
@@ -179,14 +182,20 @@ def analyse(H: np.ndarray, problem: Problem, lengths: np.ndarray | None = None,
     else:                               # all determined: the inverse from the eigenpairs above
         SV = S[:, None] * V
         Ce = (SV / lam) @ SV.T
-    if std_limit_m is not None and B.shape[1]:
+    # weak directions are held one at a time, the worst first: held, a direction no longer
+    # takes the information it shares with the rest (all at once, a barely-seen turn would
+    # drag a well-determined translation it is correlated with into the held set)
+    while std_limit_m is not None and B.shape[1]:
         ev, EV = np.linalg.eigh(Ce)
-        weak = EV[:, ev > std_limit_m ** 2]
-        if weak.shape[1]:
-            Ne = np.hstack([Ne, weak])
-            B = _complement(Ne, P)
-            A_inv = np.linalg.pinv(B.T @ He @ B, hermitian=True)
-            Ce = B @ A_inv @ B.T
+        if ev[-1] <= std_limit_m ** 2:
+            break
+        Ne = np.hstack([Ne, EV[:, -1:]])
+        B = _complement(Ne, P)
+        if not B.shape[1]:
+            Ce = np.zeros((P, P))
+            break
+        A_inv = np.linalg.pinv(B.T @ He @ B, hermitian=True)
+        Ce = B @ A_inv @ B.T
     if guess_std is not None and Ne.shape[1]:
         # a held direction n stays where the first guess put it, off by a along it; the
         # rest answers with -B A^-1 B^T He n a (nothing for an exact null direction)

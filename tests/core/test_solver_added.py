@@ -48,6 +48,29 @@ def test_pivot_is_solved_on_the_three_components_of_each_offset():
     assert max(z) < 3.0
 
 
+def test_pivot_readings_with_rounding_off_the_beam_solve_as_exact_ones():
+    """A point sensor's reading written as [5.6e-17, 0, d] (a simulator's or converter's
+    rounding) gives the turn about the beam a column of rounding, not information: it was
+    taken for a barely-seen direction and held together with the translation it is correlated
+    with, so the flange's y was called undetermined (and moved 4 mm while "held") or stayed at
+    the first guess with a one-sigma of 0.4 mm (4-6 sigma off)."""
+    from cellcal.dataset import Dataset, Sample
+    for seed in (0, 1, 2):
+        exact = make_pivot(seed=seed, noise_m=2e-4)
+        rng = np.random.default_rng(seed)
+        rounded = Dataset(exact.header, [
+            Sample(s.flange, s.points + np.c_[rng.choice([-1, 1], (1, 2)) * 5.55e-17, 0.0],
+                   id=s.id) for s in exact.samples], exact.path)
+        a, b = solve(exact), solve(rounded)
+        assert [d.text for d in b.unobservable] == [d.text for d in a.unobservable]
+        assert len(b.unobservable) == 1 and "beam" in b.unobservable[0].text
+        assert all(s is not None for s in b.std_position)
+        assert np.allclose(b.sensor_pose.t, a.sensor_pose.t, atol=1e-6)
+        assert np.allclose(b.std_position, a.std_position, rtol=1e-3)
+        _, _, e = pose_error(rounded, b.sensor_pose)
+        assert max(abs(e[k]) / s for k, s in enumerate(b.std_position_larger)) < 3.5
+
+
 def test_point_reference_kind_reads_as_radius_zero(tmp_path):
     from cellcal.references import reference_from_dict
     ref = reference_from_dict({"kind": "point", "center": [0.1, 0.2, 0.3]})
