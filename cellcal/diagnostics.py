@@ -140,9 +140,12 @@ def finish_diagnostics(res, problem: Problem, batch: Batch, n_total: int, shapes
                                                                         res.reference),
                                                   noise, inl, dataset)
         held = np.array([d.vector for d in res.unobservable]).T if res.unobservable else None
-        # nothing determined: nothing a distortion could be told from
+        # nothing determined: nothing a distortion could be told from. Judged at the fit's
+        # own minimum: a held direction moved back to the first guess leaves a misfit there
+        # (a turn barely seen at the solution is seen 3 degrees off it) that a depth scale
+        # would otherwise take up
         res.sensor_distortions = sensor_distortions(
-            problem, batch, State(res.sensor_pose, res.reference), noise, inl,
+            problem, batch, res.fitted_state or State(res.sensor_pose, res.reference), noise, inl,
             res.std_position_larger + res.std_orientation_larger, held) \
             if inl is not None and not res.determines_nothing else []
         for d in res.sensor_distortions:

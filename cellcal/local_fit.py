@@ -161,27 +161,29 @@ def local_fit(problem, batch, state, noise, estimate, max_iter=60, loss0="huber"
     if estimate:
         noise = reestimate(problem, batch, lin, noise)
     w = weights_at(lin, batch, noise, "tukey")
-    obs, cost = _observability(problem, batch, lin, state, w, noise)
+    obs, cost = _observability(problem, batch, lin, state, w, noise,
+                               held=None if hold is None else hold.null_space)
     return LocalFit(state, w, noise, obs, cost, iterations, conv, history, lin)
 
 
-def _observability(problem, batch, lin, state, weights, noise: NoiseModel):
+def _observability(problem, batch, lin, state, weights, noise: NoiseModel, held=None):
     """(the observability and covariance, the weighted cost) at ``lin`` with the inliers of
-    ``weights`` counted fully, under ``noise``."""
+    ``weights`` counted fully, under ``noise``; ``held``: directions held whatever the
+    information says (``analyse``)."""
     hard = (weights > 0).astype(float)
     ne = gls.normal_equations(lin.grams(gls.dinv(batch.mask, hard, noise)), problem.n_params,
                               noise)
     obs = analyse(ne.H, problem, characteristic_lengths(problem, batch, state), STD_LIMIT_M,
-                  guess_std=first_guess_std(problem))
+                  guess_std=first_guess_std(problem), held=held)
     return obs, ne.cost
 
 
 def observability_at(problem, batch, fit: LocalFit, noise: NoiseModel) -> Observability:
     """``fit``'s observability and covariance under another ``noise`` (its state and inliers
-    kept): the one-sigma a fit weighted with one noise model has when the spread is another's
-    (approximately: the weights' information, not a sandwich)."""
+    kept, and the directions it holds): the one-sigma a fit weighted with one noise model has
+    when the spread is another's (approximately: the weights' information, not a sandwich)."""
     return _observability(problem, batch, fit.linearization(problem, batch), fit.state,
-                          fit.weights, noise)[0]
+                          fit.weights, noise, held=fit.obs.null_space)[0]
 
 
 def held_at_first_guess(problem: Problem, batch: Batch, fit: LocalFit,
@@ -205,7 +207,9 @@ def held_at_first_guess(problem: Problem, batch: Batch, fit: LocalFit,
     # held directions are straight lines of a curved model: far along them it may fit no
     # longer (it may fit a little worse: a weak direction had fitted noise)
     (rms_h, n_h), (rms_f, n_f) = inlier_rms(held, batch), inlier_rms(fit, batch)
-    return fit if n_h < HOLD_INLIERS * n_f or rms_h > HOLD_RMS * rms_f else held
+    # a polish that has not stopped in its steps is running along what is barely seen
+    return fit if n_h < HOLD_INLIERS * n_f or rms_h > HOLD_RMS * rms_f or not held.converged \
+        else held
 
 
 def first_guess_std(problem: Problem) -> np.ndarray:

@@ -19,6 +19,7 @@ from cellcal.model import Problem
 
 RELATIVE_TOL = 1e-9
 STD_LIMIT_M = 0.005       # a direction known worse than 5 mm (metre-equivalent) is undetermined
+NEW_DIRECTION = 0.1       # a direction this far outside the held ones (unit vectors) is new
 ZERO_COLUMN = 1e-10       # a parameter's sqrt information below this times the best's: none
 SHARE_TOL = 0.05          # a parameter with more than this share of a null direction: std None
 
@@ -121,6 +122,20 @@ def _pivot_rows(A: np.ndarray, k: int) -> list[int]:
     return piv
 
 
+def _joined(held: np.ndarray, more: np.ndarray) -> np.ndarray:
+    """An orthonormal basis of ``held``'s span and of each column of ``more`` that lies more
+    than ``NEW_DIRECTION`` outside it (held directions judged at another state are not
+    exactly the null directions found here: their small differences are no new directions)."""
+    out: list[np.ndarray] = []
+    for v in list(held.T) + list(more.T):
+        v = v / max(np.linalg.norm(v), 1e-300)
+        for u in out:
+            v = v - (u @ v) * u
+        if np.linalg.norm(v) > NEW_DIRECTION:
+            out.append(v / np.linalg.norm(v))
+    return np.array(out).T if out else np.zeros((held.shape[0], 0))
+
+
 def _complement(N: np.ndarray, P: int) -> np.ndarray:
     """An orthonormal basis (P, P - k) of the complement of the span of ``N (P, k)``."""
     if not N.shape[1]:
@@ -147,7 +162,8 @@ def _add_held_turns(cov: np.ndarray, share: np.ndarray, free: list, guess_std: n
 
 def analyse(H: np.ndarray, problem: Problem, lengths: np.ndarray | None = None,
             std_limit_m: float | None = None,
-            guess_std: np.ndarray | None = None) -> Observability:
+            guess_std: np.ndarray | None = None,
+            held: np.ndarray | None = None) -> Observability:
     """``lengths``: metres per unit of each freed parameter (rotations compared with
     translations through them); 1 where not given. ``std_limit_m``: a direction whose one-sigma
     exceeds this (in metre-equivalent units) counts as undetermined too. ``guess_std``: the
@@ -155,7 +171,8 @@ def analyse(H: np.ndarray, problem: Problem, lengths: np.ndarray | None = None,
     weak) stays where the first guess put it: its spread, and what the other parameters do with
     it, is added to their covariance (a held direction is not known exactly, and its
     neighbours' one-sigma must say so); a parameter with a large share of it has no one-sigma
-    at all."""
+    at all. ``held (P, k)``: directions (physical units, as ``Observability.null_space``)
+    held whatever the information says (a fit moved them back to the first guess)."""
     free = problem.free
     P = len(free)
     L = np.ones(P) if lengths is None else np.asarray(lengths, dtype=float)
@@ -175,6 +192,9 @@ def analyse(H: np.ndarray, problem: Problem, lengths: np.ndarray | None = None,
             v[live] = S[live] * V[:, k]
             null.append(v / np.linalg.norm(v))
     Ne = np.array(null).T if null else np.zeros((P, 0))
+    if held is not None and held.shape[1]:
+        Ne = _joined(held * L[:, None], Ne)
+        null = list(Ne.T)
     B = _complement(Ne, P)
     if null:
         A_inv = np.linalg.pinv(B.T @ He @ B, hermitian=True)

@@ -8,6 +8,8 @@ vector), None where the data determine nothing.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from cellcal.empirical import jackknife
@@ -98,6 +100,15 @@ def refine_and_judge(problem, batch, sub, dataset, fits: dict, weights: str, emp
         # the noise judged on the subsample is kept: what was chosen is what is polished
         polished = local_fit(problem, batch, fit.state, fit.noise, False, max_iter=8,
                              loss0="tukey")
+        if not polished.converged and fit.converged:
+            # a polish that keeps going, where the subsample's fit has stopped, runs along
+            # what the poses barely see (the per-pose covariance grows with the sensor's
+            # lever arm: its cost falls as the sensor moves away, tens of millimetres in a
+            # few dozen steps): the subsample's minimum is kept, judged on all points
+            polished = replace(local_fit(problem, batch, fit.state, fit.noise, False,
+                                         max_iter=0, loss0="tukey"), converged=True,
+                               iterations=fit.iterations)
+    fitted = polished.state
     if state0 is not None:
         polished = held_at_first_guess(problem, batch, polished, state0)
     if polished is not fit:
@@ -113,6 +124,7 @@ def refine_and_judge(problem, batch, sub, dataset, fits: dict, weights: str, emp
     elif spread != fit.noise:
         fit.obs = observability_at(problem, batch, fit, spread)
     res = _result(problem, batch, dataset, fit, used_global)
+    res.fitted_state = fitted if fitted is not fit.state else None
     res.weights = "plain" if chosen == "plain" else "model"
     res.model_noise = model_noise
     if judged.get("plain") is not None or judged.get("model") is not None:

@@ -57,6 +57,9 @@ class SolveResult:
     clutter: str = ""
     model_noise: NoiseModel | None = None  # the per-pose model's estimate (beside plain weights)
     inliers: np.ndarray | None = None     # (n, m) over the solved batch; not in the JSON
+    # the fit's own minimum, where held directions were then moved back to the first guess
+    # (a ``model.State``; not in the JSON)
+    fitted_state: object = None
 
     @property
     def std_position_larger(self) -> list:

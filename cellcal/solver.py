@@ -196,10 +196,20 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
     used_global = False
     sigmas = [sh.sigma_m for sh in shapes or [] if sh.found and np.isfinite(sh.sigma_m)]
     shape_sigma = float(median(sigmas)) if sigmas else 0.0
+    plausible_best = plausible(best.fit, look, prior, shape_sigma)
+    if one and not best.fit.converged and plausible_best:
+        # a lone start that crawled (a pose set that barely sees some direction) is carried
+        # on before anything else is tried: other starts would land elsewhere along what the
+        # data barely see, and be scored on it
+        more = local_fit(problem, look, best.fit.state, best.fit.noise, estimate, max_iter=60,
+                         loss0="tukey")
+        if more.converged:
+            best = cands[0] = Candidate(best.label, more)
+            score_all(cands, look)
     single = one and best.fit.converged
     # a lone start's full fit that has not converged in its iterations is no answer either
     if global_start or (global_start is None and (
-            not plausible(best.fit, look, prior, shape_sigma) or (one and not single))):
+            not plausible_best or (one and not single))):
         single = False
         for st in global_candidates(problem, look, state0):
             cands.append(Candidate("orientation search",
