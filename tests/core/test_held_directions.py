@@ -199,3 +199,37 @@ def test_a_rival_that_fits_the_inliers_worse_is_no_second_solution():
     _, _, e = pose_error(ds, res.sensor_pose)
     s = np.array(res.std_position_larger + res.std_orientation_larger, dtype=float)
     assert np.nanmax(np.abs(e / s)) < 4.0
+
+
+@pytest.mark.parametrize("initial_error", [(0.003, 3.0), (0.010, 5.0)])
+def test_a_stripe_turned_about_one_axis_holds_and_says_so(initial_error):
+    """A stripe on a plane, the flange turned only about the plane's normal: the fit is exit 3
+    (or 4, naming both solutions), never exit 1, and what it gives a one-sigma is within it.
+    A fit moved back to the first guess along its held directions, then analysed afresh at
+    that state, gave the turns it had not moved a one-sigma (5-14 sigma off); a polish that ran
+    along a barely seen direction ended in exit 1 with no other word (an outside audit)."""
+    worst = []
+    for seed in range(8):
+        ds = make_dataset(kind="stripe", reference="plane", tilt_deg=0.0, seed=seed,
+                          n_points=100, initial_error=initial_error)
+        res = solve(ds)
+        assert res.exit_code in (3, 4), (seed, res.exit_code, res.message)
+        if res.exit_code == 3:
+            _, _, e = pose_error(ds, res.sensor_pose)
+            sigma = res.std_position_larger + res.std_orientation_larger
+            worst.append(max([abs(e[k]) / s for k, s in enumerate(sigma) if s], default=0.0))
+    assert worst and max(worst) < 4.0, worst
+
+
+@pytest.mark.parametrize("seed", [3, 13])
+def test_a_polish_that_runs_along_a_barely_seen_direction_keeps_the_subsample_fit(seed):
+    """The same one-axis stripe, the arm's turns three times noisier than its header says: the
+    per-pose covariance grows with the sensor's lever arm, and the polish on all points ran
+    along a barely seen direction (its cost falling step by step) until its iterations ran out:
+    exit 1, "did not converge", and nothing else said. The subsample's converged fit is kept."""
+    ds = make_dataset(kind="stripe", reference="plane", tilt_deg=0.0, seed=seed, n_points=160,
+                      n_poses=15, initial_error=(0.004, 4.0), noise=NoiseModel(1e-5, 3e-5, 6e-5))
+    ds.header.noise = {"sensor": 1e-5, "robot_position": 3e-5, "robot_orientation": 2e-5}
+    res = solve(ds)
+    assert res.converged and res.exit_code == 3, res.message
+    assert res.unobservable
