@@ -23,6 +23,7 @@ from cellcal import noise_check
 from cellcal.distortion import sensor_distortions
 from cellcal.linearization import AffineLinearization, affine, linearize, moments
 from cellcal.model import Batch, Problem, State
+from cellcal.segment import EMPTY_POSE
 
 TREND_SHARE = 0.5       # a trend explaining more than half the variance ...
 TREND_EXCESS = 3.0      # ... and larger than this many times the model's robot part
@@ -106,10 +107,14 @@ def finish_diagnostics(res, problem: Problem, batch: Batch, n_total: int, shapes
     res.outliers = int(n_seg + n_fit)
     res.rejected_share = (n_seg + n_fit) / max(n_total // batch.per_point, 1)
     res.skipped_poses = [{"id": s.id, "reason": s.reason} for s in (shapes or []) if not s.found]
-    if res.skipped_poses:
-        ids = ", ".join(str(d["id"]) for d in res.skipped_poses)
-        res.warnings.append(f"{len(res.skipped_poses)} pose(s) left out, the expected "
-                            f"{shapes[0].shape} not found: {ids}")
+    empty = [str(d["id"]) for d in res.skipped_poses if d["reason"] == EMPTY_POSE]
+    missed = [str(d["id"]) for d in res.skipped_poses if d["reason"] != EMPTY_POSE]
+    if missed:
+        res.warnings.append(f"{len(missed)} pose(s) left out, the expected "
+                            f"{shapes[0].shape} not found: {', '.join(missed)}")
+    if empty:
+        res.warnings.append(f"{len(empty)} pose(s) left out, the sensor gave no points: "
+                            f"{', '.join(empty)}")
     if inl is not None:
         silent = np.flatnonzero(~(inl & batch.mask).any(axis=1))
         res.silent_poses = _ids(dataset, batch.pose_index[silent])

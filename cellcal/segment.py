@@ -35,6 +35,7 @@ FLOOR_M = 2e-5              # inlier threshold never below 20 um
 UNKNOWN_RADIUS_FACTOR = 2.0  # a radius to be fitted lies within this factor of the header's
 FIRST_THRESHOLD_M = 5e-4    # the RANSAC pass's threshold (before the inliers' spread is known)
 K_SIGMA = 5.0               # final threshold: this many robust sigma of the inliers
+EMPTY_POSE = "no points"    # the reason given for a pose the sensor gave nothing in
 MIN_SHARE = 0.10            # a shape with fewer than this share of the pose's points: not found
 MIN_SHARE_SURFACE = 0.05    # ... for a camera's plane or sphere patch (a surface, not a curve:
                             # speckle and a background seldom fit one by chance)
@@ -414,7 +415,7 @@ def segment(samples, sensor_kind: str, reference, noise_floor_m: float | None = 
         n = len(p)
         if model is None or n < 2 * model.k + 4:
             out.append(PoseShape(i, sid, shape, n > 0, np.ones(n, bool),
-                                 reason="" if n else "no points"))
+                                 reason="" if n else EMPTY_POSE))
             continue
         fit = clean[i] if i in clean else _fit_pose(model, p, rng, floor)
         if fit is None:

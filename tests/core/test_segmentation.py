@@ -146,3 +146,16 @@ def test_camera_sphere_a_tenth_of_a_wide_view_is_solved(seed):
     assert res.rejected_share > 0.86
     assert res.exit_code == 0 and not res.skipped_poses, (res.exit_code, res.skipped_poses)
     assert np.all(within(ds, res) < 4.0)
+
+
+def test_poses_the_sensor_gave_nothing_in_are_named_as_such():
+    """An empty pose is no shape missed in clutter: the warning says the sensor gave nothing
+    (it said "the expected circle not found")."""
+    ds = make_dataset(seed=6, **SPHERE)
+    for i in (4, 9):
+        ds.samples[i].points = np.zeros((0, 3))
+    res = solve(ds)
+    assert [d["reason"] for d in res.skipped_poses] == ["no points", "no points"]
+    assert any("the sensor gave no points: 4, 9" in w for w in res.warnings)
+    assert not any("not found" in w for w in res.warnings)
+    assert res.exit_code == 0 and np.all(within(ds, res) < 4.0)
