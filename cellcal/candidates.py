@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from cellcal.geometry import Pose, so3_exp
+from cellcal.geometry import Pose, so3_exp, so3_log
 from cellcal.model import Batch, Problem, State, residuals
 from cellcal.result import SolveResult
 
@@ -76,6 +76,20 @@ def turned_like(X: Pose, like: Pose, unobservable: list) -> Pose:
     return X
 
 
+def along_the_seen(X: Pose, Y: Pose, unobservable: list, lever_m: float) -> tuple[float, float]:
+    """``(m, rad)`` between two sensor poses once the part of their difference along the
+    ``unobservable`` directions' sensor-pose parts is taken out (least squares in
+    metre-equivalent units, a turn times ``lever_m``): two fits apart only along what the data
+    cannot see are one solution, however far apart."""
+    d = np.concatenate([X.t - Y.t, so3_log(Y.R.T @ X.R) * lever_m])
+    N = np.array([np.concatenate([u.position, np.asarray(u.orientation) * lever_m])
+                  for u in unobservable]).T if unobservable else np.zeros((6, 0))
+    N = N[:, np.linalg.norm(N, axis=0) > 1e-9] if N.size else N
+    if N.shape[1]:
+        d = d - N @ np.linalg.lstsq(N, d, rcond=None)[0]
+    return float(np.linalg.norm(d[:3])), float(np.linalg.norm(d[3:])) / lever_m
+
+
 def hold_pure_rotations(res: SolveResult, state0: State) -> None:
     """An unobservable direction that is a pure rotation about one of the sensor's axes (the
     beam of a point sensor) stays where the first guess put it: a search over orientations
@@ -100,9 +114,14 @@ def ambiguity(res: SolveResult, best: Candidate, cands: list, problem: Problem,
     lim_r = max(3 * float(np.linalg.norm(so)) if so else 0.0, np.radians(0.5))
 
     def distinct(X: Pose, Y: Pose) -> bool:
-        """Apart by more than the limits, once turned alike about what the data cannot see."""
-        dp, dr = turned_like(X, Y, res.unobservable).distance_to(Y)
+        """Apart by more than the limits, once turned alike about what the data cannot see
+        and with the difference along the other unobservable directions taken out."""
+        X = turned_like(X, Y, res.unobservable)
+        dp, dr = along_the_seen(X, Y, res.unobservable, lever_m)
         return dp > lim_p or dr > lim_r
+
+    lever_m = max(float(np.median(np.linalg.norm(batch.p_s[batch.mask], axis=1))), 1e-3) \
+        if batch is not None and batch.mask.any() else 0.1
 
     ra = residuals(batch, anchor)[batch.mask] if batch is not None and anchor is not None \
         else None

@@ -233,3 +233,21 @@ def test_a_polish_that_runs_along_a_barely_seen_direction_keeps_the_subsample_fi
     res = solve(ds)
     assert res.converged and res.exit_code == 3, res.message
     assert res.unobservable
+
+
+def test_two_fits_apart_only_along_an_unobservable_direction_are_one_solution():
+    """Fits 690 mm apart along a translation the data cannot see (and a reference moved with
+    it) were named "two distinct solutions" (exit 4, an outside audit): the difference along
+    the unobservable directions is taken out before the distance is judged; what is left
+    over still counts."""
+    from cellcal.candidates import along_the_seen
+    from cellcal.observability import Direction
+    v = np.array([0.280, 0.064, -0.646])
+    v /= np.linalg.norm(v)
+    null = [Direction(np.r_[v, 0, 0, 0], v.tolist(), [0.0, 0.0, 0.0], "translation")]
+    Y = Pose.from_ur([0.04, -0.02, 0.11, 0.1, -0.2, 0.5])
+    X = Pose(Y.R, Y.t + 0.69 * v)
+    assert along_the_seen(X, Y, [], 0.2)[0] == pytest.approx(0.69)
+    assert along_the_seen(X, Y, null, 0.2)[0] < 1e-12
+    off = Pose(Y.R, Y.t + 0.69 * v + [0.0, 0.0, 0.002] - 0.002 * v[2] * v)
+    assert along_the_seen(off, Y, null, 0.2)[0] == pytest.approx(0.002 * np.sqrt(1 - v[2] ** 2))
