@@ -58,7 +58,7 @@ from cellcal.plan_noise import RobotError, design_noise
 from cellcal.linearization import DenseLinearization
 from cellcal.model import Batch, Problem, State
 from cellcal.noise import NoiseModel
-from cellcal.observability import Observability, analyse
+from cellcal.observability import Observability
 from cellcal.references import Reference, Sphere
 from cellcal.sensor_geometry import Rays, ideal_points_batch, sensor_rays
 

@@ -12,7 +12,6 @@ from cellcal.noise import NoiseModel
 from cellcal.procedures.cli import main
 from cellcal.model import Problem
 from cellcal.references import Plane, Sphere
-from cellcal.result import SolveResult
 from cellcal.candidates import Candidate, ambiguity as _ambiguity
 from cellcal.solver import solve
 from synthetic import add_clutter, make_dataset, make_pivot, pose_error
