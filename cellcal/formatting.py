@@ -132,8 +132,8 @@ def print_result(result, mount: str, console=None) -> None:
     """A ``SolveResult`` for people; an unconverged result prints no numbers."""
     console = console or new_console()
     if not result.converged:
-        console.print(f"[bold red]The solve did not converge[/] ({result.message}, "
-                      f"{result.iterations} iterations): no result is given.")
+        console.print(f"[bold red]The solve did not converge[/] in {result.iterations} "
+                      f"iterations: no result is given ({result.message}).")
         return
     if result.determines_nothing:
         console.print("[bold red]The data determine none of the sensor pose's six "

@@ -12,6 +12,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from cellcal.candidates import separating_hint
 from cellcal.empirical import jackknife
 from cellcal.local_fit import (LocalFit, held_at_first_guess, local_fit,
                                observability_at)
@@ -177,6 +178,11 @@ def _result(problem, batch, dataset, fit: LocalFit, used_global: bool) -> SolveR
     obs = fit.obs
     converged = fit.converged and bool(np.isfinite(vals).all())
     msg = "converged" if converged else "did not converge within the iteration limit"
+    if not converged and obs.unobservable:
+        # what keeps a fit going: directions the poses barely see, named
+        msg += (f"; the poses barely see the {'; the '.join(d.text for d in obs.unobservable)}"
+                f": more poses with different tilts {separating_hint(problem)} would "
+                "determine them")
     return SolveResult(
         sensor_pose=fit.state.X, reference=fit.state.reference, converged=converged,
         iterations=fit.iterations,

@@ -76,6 +76,8 @@ def run(args) -> int:
             print(f"cellcal solve: warning: {w}", file=sys.stderr)
         if result.ambiguous:
             print(f"cellcal solve: {result.ambiguous}", file=sys.stderr)
+        if not result.converged:
+            print(f"cellcal solve: {result.message}", file=sys.stderr)
     elif result.clutter:               # no numbers that cannot be trusted
         from cellcal.formatting import new_console  # noqa: PLC0415
         console = new_console()

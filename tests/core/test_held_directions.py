@@ -251,3 +251,22 @@ def test_two_fits_apart_only_along_an_unobservable_direction_are_one_solution():
     assert along_the_seen(X, Y, null, 0.2)[0] < 1e-12
     off = Pose(Y.R, Y.t + 0.69 * v + [0.0, 0.0, 0.002] - 0.002 * v[2] * v)
     assert along_the_seen(off, Y, null, 0.2)[0] == pytest.approx(0.002 * np.sqrt(1 - v[2] ** 2))
+
+
+def test_a_fit_that_does_not_converge_names_what_the_poses_barely_see():
+    """Exit 1 said only "did not converge within the iteration limit" (an outside audit): where
+    the fit holds directions, they are named with what would determine them."""
+    from cellcal.local_fit import local_fit
+    from cellcal.model import Batch
+    from cellcal.refine import _result
+    ds = make_dataset(kind="stripe", seed=60, n_poses=20, n_points=40,
+                      initial_error=(0.010, 5.0), fixed_orientation=True)
+    problem = Problem.from_header(ds.header)
+    batch = Batch.from_samples(ds.header.mount, ds.samples).for_reference(ds.header.reference)
+    fit = local_fit(problem, batch, State(ds.header.initial, ds.header.reference),
+                    NoiseModel(3e-5, 0.0, 0.0), False, max_iter=1)
+    assert not fit.converged and fit.obs.unobservable
+    res = _result(problem, batch, ds, fit, False)
+    assert res.exit_code == 1
+    assert "the poses barely see the translation of the sensor" in res.message
+    assert "more poses with different tilts about all three axes" in res.message
