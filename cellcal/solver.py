@@ -196,7 +196,8 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
     used_global = False
     sigmas = [sh.sigma_m for sh in shapes or [] if sh.found and np.isfinite(sh.sigma_m)]
     shape_sigma = float(median(sigmas)) if sigmas else 0.0
-    plausible_best = plausible(best.fit, look, prior, shape_sigma)
+    plausible_best = plausible(best.fit, look, prior, shape_sigma) \
+        if global_start is None or (one and not best.fit.converged) else True
     if one and not best.fit.converged and plausible_best:
         # a lone start that crawled (a pose set that barely sees some direction) is carried
         # on before anything else is tried: other starts would land elsewhere along what the
