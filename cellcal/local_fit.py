@@ -7,7 +7,7 @@ ones (``problem.free``) in the steps and covariances.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -164,6 +164,19 @@ def local_fit(problem, batch, state, noise, estimate, max_iter=60, loss0="huber"
     obs, cost = _observability(problem, batch, lin, state, w, noise,
                                held=None if hold is None else hold.null_space)
     return LocalFit(state, w, noise, obs, cost, iterations, conv, history, lin)
+
+
+def converged_or_start(problem: Problem, batch: Batch, fit: LocalFit, start: LocalFit,
+                       noise: NoiseModel, estimate: bool) -> LocalFit:
+    """``fit``, or where it did not converge and its start ``start`` had, ``noise`` (estimated
+    there when ``estimate``) at ``start``'s minimum on ``batch``: a fit under the per-pose model
+    that keeps going runs along what the poses barely see (the covariance grows with the
+    sensor's lever arm, and the cost falls as the sensor moves away: tens of millimetres in a
+    few dozen steps), and where it ends is no answer."""
+    if fit.converged or not start.converged:
+        return fit
+    return replace(local_fit(problem, batch, start.state, noise, estimate, max_iter=0,
+                             loss0="tukey"), converged=True, iterations=start.iterations)
 
 
 def _observability(problem, batch, lin, state, weights, noise: NoiseModel, held=None):

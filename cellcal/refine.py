@@ -8,14 +8,12 @@ vector), None where the data determine nothing.
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 
 from cellcal.candidates import separating_hint
 from cellcal.empirical import jackknife
-from cellcal.local_fit import (LocalFit, held_at_first_guess, local_fit,
-                               observability_at)
+from cellcal.local_fit import (LocalFit, converged_or_start, held_at_first_guess,
+                               local_fit, observability_at)
 from cellcal.model import Problem, State, residuals
 from cellcal.noise import NoiseModel
 from cellcal.noise_check import NoiseCheck
@@ -99,16 +97,11 @@ def refine_and_judge(problem, batch, sub, dataset, fits: dict, weights: str, emp
     polished = fit
     if sub is not batch:
         # the noise judged on the subsample is kept: what was chosen is what is polished
-        polished = local_fit(problem, batch, fit.state, fit.noise, False, max_iter=8,
-                             loss0="tukey")
-        if not polished.converged and fit.converged:
-            # a polish that keeps going, where the subsample's fit has stopped, runs along
-            # what the poses barely see (the per-pose covariance grows with the sensor's
-            # lever arm: its cost falls as the sensor moves away, tens of millimetres in a
-            # few dozen steps): the subsample's minimum is kept, judged on all points
-            polished = replace(local_fit(problem, batch, fit.state, fit.noise, False,
-                                         max_iter=0, loss0="tukey"), converged=True,
-                               iterations=fit.iterations)
+        # a polish that keeps going where the subsample's fit has stopped: that minimum is
+        # kept, judged on all points
+        polished = converged_or_start(problem, batch, local_fit(
+            problem, batch, fit.state, fit.noise, False, max_iter=8, loss0="tukey"), fit,
+            fit.noise, False)
     fitted = polished.state
     if state0 is not None:
         polished = held_at_first_guess(problem, batch, polished, state0)

@@ -21,7 +21,7 @@ from cellcal.candidates import (Candidate, ambiguity, hold_pure_rotations, inlie
 from cellcal.dataset import Dataset, Sample
 from cellcal.diagnostics import finish_diagnostics
 from cellcal.errors import SolveError
-from cellcal.local_fit import LocalFit, local_fit, reestimate
+from cellcal.local_fit import LocalFit, converged_or_start, local_fit, reestimate
 from cellcal.model import Batch, Problem, State, residuals
 from cellcal.noise import NoiseModel
 from cellcal.noise_check import (check_stated, estimate_degrees_of_freedom,
@@ -240,13 +240,15 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
             plain = fits["plain"]
             start_noise = reestimate(problem, sub, plain.linearization(problem, sub),
                                      plain.noise, start=model_prior)
-            fits["model"] = local_fit(problem, sub, plain.state, start_noise, True, max_iter=40,
-                                      loss0="tukey")
+            fits["model"] = converged_or_start(problem, sub, local_fit(
+                problem, sub, plain.state, start_noise, True, max_iter=40, loss0="tukey"),
+                plain, start_noise, True)
             if stated is not None:
                 # the statement tested on the fit it weights (what its test assumes); it stands
                 # when the residuals do not reject it (its one-sigma: ``NoiseCheck.raised``)
-                as_stated = local_fit(problem, sub, fits["model"].state, stated, False,
-                                      max_iter=40, loss0="tukey")
+                as_stated = converged_or_start(problem, sub, local_fit(
+                    problem, sub, fits["model"].state, stated, False, max_iter=40,
+                    loss0="tukey"), fits["model"], stated, False)
                 check = check_stated(problem, sub, as_stated, fits["model"])
                 if check.agrees:
                     fits["model"] = as_stated

@@ -270,3 +270,27 @@ def test_a_fit_that_does_not_converge_names_what_the_poses_barely_see():
     assert res.exit_code == 1
     assert "the poses barely see the translation of the sensor" in res.message
     assert "more poses with different tilts about all three axes" in res.message
+
+
+def test_a_fit_that_keeps_going_is_replaced_by_its_converged_start():
+    """The per-pose model's fit (and the polish) may run along what the poses barely see (an
+    outside audit: 47 mm in 40 steps, then exit 1): where it has not stopped and its start had,
+    the start's minimum is kept, with the noise estimated there."""
+    from dataclasses import replace
+    from cellcal.local_fit import converged_or_start, local_fit
+    from cellcal.model import Batch
+    ds = make_dataset(seed=3, n_poses=12)
+    problem = Problem.from_header(ds.header)
+    batch = Batch.from_samples(ds.header.mount, ds.samples).for_reference(ds.header.reference)
+    start = local_fit(problem, batch, State(ds.header.initial, ds.header.reference),
+                      NoiseModel(3e-5, 0.0, 0.0), True)
+    assert start.converged
+    model = NoiseModel(1e-5, 3e-5, 2e-5)
+    ran = replace(local_fit(problem, batch, start.state, model, True, max_iter=3),
+                  converged=False)
+    kept = converged_or_start(problem, batch, ran, start, model, True)
+    assert kept.converged and kept.state is start.state and kept.noise != model
+    done = local_fit(problem, batch, start.state, model, True)
+    assert converged_or_start(problem, batch, done, start, model, True) is done
+    unstarted = replace(start, converged=False)
+    assert converged_or_start(problem, batch, ran, unstarted, model, True) is ran
