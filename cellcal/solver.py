@@ -14,6 +14,8 @@ the weightings and what is judged beside it ``cellcal.refine``.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from cellcal.candidates import (Candidate, ambiguity, hold_pure_rotations, inlier_rms,
@@ -70,12 +72,29 @@ class ClutterError(SolveError):
     exit_code = 5
 
 
-def _segmented(dataset: Dataset, problem: Problem, noise_floor_m: float | None):
+def _in_a_fixed_order(samples: list[Sample]) -> list[Sample]:
+    """Each pose's points ordered along the sensor's x (then y, z where x ties): the shape
+    search and the subsample pick points by their place in the list, and with a file's points
+    shuffled the real 40 mm sphere's result moved by up to 0.17 of its one-sigma."""
+    out = []
+    for s in samples:
+        p = np.asarray(s.points, dtype=float).reshape(-1, 3)
+        if len(p) > 1:
+            order = np.argsort(p[:, 0], kind="stable")
+            x = p[order, 0]
+            if (x[1:] == x[:-1]).any():
+                order = np.lexsort((p[:, 2], p[:, 1], p[:, 0]))
+            if (order[1:] < order[:-1]).any():
+                s = replace(s, points=p[order])
+        out.append(s)
+    return out
+
+
+def _segmented(samples: list[Sample], problem: Problem, reference, noise_floor_m: float | None):
     """(samples with only each pose's shape inliers, the per-pose shapes)."""
-    header = dataset.header
-    shapes = segment(dataset.samples, problem.sensor_kind, header.reference, noise_floor_m)
+    shapes = segment(samples, problem.sensor_kind, reference, noise_floor_m)
     kept = []
-    for s, sh in zip(dataset.samples, shapes):
+    for s, sh in zip(samples, shapes):
         pts = np.asarray(s.points, dtype=float).reshape(-1, 3)
         inl = sh.inliers
         kept.append(Sample(s.flange, (pts if inl.all() else pts[inl]) if sh.found else pts[:0],
@@ -166,10 +185,10 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
     prior = noise or stated or NoiseModel()
     estimate = not fixed
     shapes = None
-    samples = dataset.samples
+    samples = _in_a_fixed_order(dataset.samples)
     if segment_poses and problem.sensor_kind != "point":
-        samples, shapes = _segmented(dataset, problem, prior.sensor_m if (stated or fixed)
-                                     else None)
+        samples, shapes = _segmented(samples, problem, header.reference,
+                                     prior.sensor_m if (stated or fixed) else None)
     batch = Batch.from_samples(header.mount, samples).for_reference(header.reference)
     n_total = n_measured * batch.per_point           # residuals of every measured point
     skipped = [s for s in (shapes or []) if not s.found]

@@ -103,3 +103,18 @@ def test_ball_clutter_is_left_out_by_the_shape_search():
     assert 0.15 < res.rejected_share < 0.6
     assert any("rejected" in w for w in res.warnings)
     assert res.rms < 4e-4
+
+
+@pytest.mark.parametrize("name", ["r40", "ball"])
+def test_the_order_of_a_poses_points_does_not_matter(name):
+    """The shape search and the subsample pick points by their place in the list: with each
+    pose's points shuffled, the 40 mm sphere's result moved by up to 0.17 of its one-sigma."""
+    from cellcal.dataset import Dataset, Sample
+    ds = _load(name)
+    rng = np.random.default_rng(1)
+    shuffled = Dataset(ds.header, [Sample(s.flange, s.points[rng.permutation(len(s.points))],
+                                          id=s.id) for s in ds.samples], ds.path)
+    a, b = solve(ds), solve(shuffled)
+    assert a.exit_code == b.exit_code
+    assert np.allclose(b.sensor_pose.as_ur(), a.sensor_pose.as_ur(), rtol=0, atol=1e-9)
+    assert b.std_position_larger == pytest.approx(a.std_position_larger, rel=1e-6)

@@ -313,3 +313,18 @@ def test_random_points_are_mostly_clutter_not_an_ambiguity():
     assert res.std_position_larger == [None] * 3 and res.std_orientation_larger == [None] * 3
     assert res.noise is None and res.model_noise is None and res.noise_check is None
     assert not any(w.startswith("the header's noise") for w in res.warnings)
+
+
+def test_a_cloud_solves_the_same_whatever_the_order_of_its_points():
+    """A camera's points listed in another order: the same result to the last digit (the
+    subsample and the shape search used to pick by place in the list)."""
+    from cellcal.dataset import Dataset, Sample
+    ds = add_clutter(make_dataset(kind="cloud", reference="sphere", n_poses=12, n_points=300,
+                                  seed=5), 0.5, seed=5)
+    rng = np.random.default_rng(2)
+    shuffled = Dataset(ds.header, [Sample(s.flange, s.points[rng.permutation(len(s.points))],
+                                          id=s.id) for s in ds.samples], ds.path)
+    a, b = solve(ds), solve(shuffled)
+    assert a.exit_code == b.exit_code == 0
+    assert np.allclose(b.sensor_pose.as_ur(), a.sensor_pose.as_ur(), rtol=0, atol=1e-12)
+    assert b.rejected_share == a.rejected_share
