@@ -405,7 +405,6 @@ def segment(samples, sensor_kind: str, reference, noise_floor_m: float | None = 
         shape = "none"                         # a fixed point: nothing to segment per pose
     model = None if shape == "none" else _Model(shape, radius, known)
     floor = max(FLOOR_M, 4 * (noise_floor_m or 0.0))
-    rng = _LazyRng(seed)
     out = []
     points = [np.asarray(s.points, dtype=float).reshape(-1, 3) for s in samples]
     clean = _clean_poses(model, points, floor)
@@ -417,7 +416,10 @@ def segment(samples, sensor_kind: str, reference, noise_floor_m: float | None = 
             out.append(PoseShape(i, sid, shape, n > 0, np.ones(n, bool),
                                  reason="" if n else EMPTY_POSE))
             continue
-        fit = clean[i] if i in clean else _fit_pose(model, p, rng, floor)
+        # each pose its own stream from the same seed: the draws do not depend on the poses
+        # before it (with the file's lines shuffled, a cluttered sphere's result moved 0.36
+        # of its one-sigma)
+        fit = clean[i] if i in clean else _fit_pose(model, p, _LazyRng(seed), floor)
         if fit is None:
             out.append(PoseShape(i, sid, shape, False, np.zeros(n, bool),
                                  reason=f"no {shape} found in its {n} points"))

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from cellcal.dataset import write_dataset
+from cellcal.geometry import so3_log
 from cellcal.noise import NoiseModel
 from cellcal.procedures.cli import main
 from cellcal.model import Problem
@@ -328,3 +329,21 @@ def test_a_cloud_solves_the_same_whatever_the_order_of_its_points():
     assert a.exit_code == b.exit_code == 0
     assert np.allclose(b.sensor_pose.as_ur(), a.sensor_pose.as_ur(), rtol=0, atol=1e-12)
     assert b.rejected_share == a.rejected_share
+
+
+def test_a_cluttered_set_solves_the_same_whatever_the_order_of_its_poses():
+    """The shape search's random draws came from one stream over all poses, so a pose's draws
+    depended on the poses listed before it: with the lines shuffled, a stripe on a sphere in
+    75 % clutter moved by 0.36 of its one-sigma and rejected other points."""
+    from cellcal.dataset import Dataset
+    ds = add_clutter(make_dataset(kind="stripe", reference="sphere", n_poses=15, n_points=100,
+                                  seed=6), 0.75, seed=4)
+    a = solve(ds)
+    sigma = np.array(a.std_position_larger + a.std_orientation_larger, dtype=float)
+    for seed in (0, 2):
+        order = np.random.default_rng(seed).permutation(len(ds.samples))
+        b = solve(Dataset(ds.header, [ds.samples[i] for i in order], ds.path))
+        assert b.rejected_share == a.rejected_share
+        dp = b.sensor_pose.t - a.sensor_pose.t
+        dr = so3_log(a.sensor_pose.R.T @ b.sensor_pose.R)
+        assert np.abs(np.r_[dp, dr] / sigma).max() < 1e-3
