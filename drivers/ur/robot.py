@@ -258,7 +258,15 @@ class UrRobot(UrLinks):
             raise RobotFault(self.name, "the ur_rtde control program is not running (runtime "
                                         f"state '{st.RUNTIME_WORDS.get(runtime, runtime)}'): it "
                                         "was stopped on the pendant, by a safety stop or by "
-                                        "another client; reconnect to upload it again")
+                                        f"another client{self._or_the_watchdog(runtime)}; "
+                                        "reconnect to upload it again")
+
+    def _or_the_watchdog(self, runtime) -> str:
+        """The watchdog as a possible cause of a stopped program, where it is armed."""
+        if self.watchdog_hz > 0 and runtime == st.RUNTIME_STOPPED:
+            return (f", or by the RTDE watchdog (cellcal did not refresh it within "
+                    f"{1 / self.watchdog_hz:.2f} s: was this computer too busy?)")
+        return ""
 
     # motion ---------------------------------------------------------------------------------
     def _cap(self, v: float, a: float, joint: bool) -> tuple[float, float]:
@@ -379,10 +387,7 @@ class UrRobot(UrLinks):
                     raise RobotFault(self.name, f"{what} interrupted: {why}")
                 why = (f"the control program stopped (runtime state "
                        f"'{st.RUNTIME_WORDS.get(runtime, runtime)}'): stopped on the pendant or "
-                       "by another client")
-                if self.watchdog_hz > 0 and runtime == st.RUNTIME_STOPPED:
-                    why += (f", or by the RTDE watchdog (cellcal did not refresh it within "
-                            f"{1 / self.watchdog_hz:.2f} s: was this computer too busy?)")
+                       f"by another client{self._or_the_watchdog(runtime)}")
                 raise RobotFault(self.name, f"{what} interrupted: {why}")
             now = time.monotonic()
             scaling = min(max(float(self._rcv.getSpeedScalingCombined()), 0.0), 1.0)

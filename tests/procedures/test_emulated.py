@@ -123,9 +123,12 @@ def test_ctrl_c_mid_move_leaves_the_robot_stopped(tmp_path):
 def test_killed_run_resumes_losing_no_finished_pose(tmp_path):
     # the solver's one-sigma uses the noise estimated from the residuals (issue 10), which on
     # 20 poses can put z just above the demo's 0.1 mm; this test is about the resume, so its
-    # cell allows 0.2 mm (the judgement itself is tested in test_calibrate_sim)
+    # cell allows 0.2 mm (the judgement itself is tested in test_calibrate_sim); its watchdog
+    # runs at 1 Hz, as a machine running the whole suite can starve this process for 0.25 s
+    # (the default 4 Hz watchdog then stops the program, as it should: tests/ur test that)
     with emulated_cell(tmp_path, speedup=8.0,
-                       changes={"tolerances": {"position_std_mm": 0.2}}) as cell:
+                       changes={"tolerances": {"position_std_mm": 0.2},
+                                "robot": {"watchdog_hz": 1.0}}) as cell:
         ds = tmp_path / "run" / "calibration.jsonl"
         proc = _calibrate_process(cell.path, tmp_path / "run")
         try:

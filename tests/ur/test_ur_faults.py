@@ -122,7 +122,8 @@ def test_program_stopped_mid_move_and_between_moves(emulator, control, robot):
         robot.move_l(target, 0.1, 0.5)
     truth = _wait_still(control)
     assert _part_way(truth, start, target) and truth["runtime_state"] == 1
-    with pytest.raises(RobotFault, match="control program is not running"):
+    # between moves the reason names the watchdog too (it stops the program the same way)
+    with pytest.raises(RobotFault, match="control program is not running.*RTDE watchdog"):
         robot.move_l(start, 0.1, 0.5)
     assert control.truth()["flange_reported"] == truth["flange_reported"]
 
