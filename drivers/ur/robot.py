@@ -105,7 +105,7 @@ class UrRobot(UrLinks):
         self.last_pose_spread_m: float | None = None
         self.last_pose_tries = 0
         self._steady: RobotState | None = None
-        self._foreign_stop = False
+        self._foreign_stop: int | None = None   # the runtime state of a stop not ours
 
     # state ----------------------------------------------------------------------------------
     def _state(self) -> RobotState:
@@ -220,10 +220,8 @@ class UrRobot(UrLinks):
         """Open the control link on the first move (the plan was approved), then the checks; a
         link lost while idle gets one reconnect (safe: nothing moves)."""
         if self._ctl is None and not self._lost:
-            if self._foreign_stop:
-                raise RobotFault(self.name, "the ur_rtde control program is not running: it was "
-                                            "stopped on the pendant, by a safety stop or by "
-                                            "another client; reconnect to upload it again")
+            if self._foreign_stop is not None:
+                raise RobotFault(self.name, self._not_running(self._foreign_stop))
             self.open_control()
         self._warn_slider()
         try:
@@ -236,7 +234,7 @@ class UrRobot(UrLinks):
 
     def open_control(self) -> None:
         """The control link (see ``UrLinks.open_control``), asked for explicitly."""
-        self._foreign_stop = False
+        self._foreign_stop = None
         super().open_control()
 
     def _warn_slider(self) -> None:
@@ -255,11 +253,13 @@ class UrRobot(UrLinks):
             raise RobotFault(self.name, "; ".join(problems))
         runtime = self._rcv.getRuntimeState()
         if runtime != st.RUNTIME_PLAYING:
-            raise RobotFault(self.name, "the ur_rtde control program is not running (runtime "
-                                        f"state '{st.RUNTIME_WORDS.get(runtime, runtime)}'): it "
-                                        "was stopped on the pendant, by a safety stop or by "
-                                        f"another client{self._or_the_watchdog(runtime)}; "
-                                        "reconnect to upload it again")
+            raise RobotFault(self.name, self._not_running(runtime))
+
+    def _not_running(self, runtime: int) -> str:
+        return (f"the ur_rtde control program is not running (runtime state "
+                f"'{st.RUNTIME_WORDS.get(runtime, runtime)}'): it was stopped on the pendant, by "
+                f"a safety stop or by another client{self._or_the_watchdog(runtime)}; reconnect "
+                "to upload it again")
 
     def _or_the_watchdog(self, runtime) -> str:
         """The watchdog as a possible cause of a stopped program, where it is armed."""
@@ -453,8 +453,8 @@ class UrRobot(UrLinks):
         if self._ctl is not None and self._rcv is not None:
             try:
                 self._fresh()
-                if not self._playing():
-                    self._foreign_stop = True      # not our stop: no silent re-upload later
+                if not self._playing():             # not our stop: no silent re-upload later
+                    self._foreign_stop = self._rcv.getRuntimeState()
                 if self._playing():
                     if self._last_move == "j":
                         self._ctl.stopJ(STOPJ_DECEL_RAD_S2, False)
