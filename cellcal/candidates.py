@@ -13,7 +13,6 @@ import numpy as np
 from cellcal.geometry import Pose, so3_exp, so3_log
 from cellcal.model import Batch, Problem, State, residuals
 from cellcal.result import SolveResult
-from cellcal.stats import median
 
 if TYPE_CHECKING:
     from cellcal.local_fit import LocalFit
@@ -121,8 +120,7 @@ def ambiguity(res: SolveResult, best: Candidate, cands: list, problem: Problem,
         dp, dr = along_the_seen(X, Y, res.unobservable, lever_m)
         return dp > lim_p or dr > lim_r
 
-    lever_m = max(float(median(np.linalg.norm(batch.p_s[batch.mask], axis=1))), 1e-3) \
-        if batch is not None and batch.mask.any() else 0.1
+    lever_m = batch.length_sample()[1] if batch is not None and batch.mask.any() else 0.1
 
     ra = residuals(batch, anchor)[batch.mask] if batch is not None and anchor is not None \
         else None

@@ -118,6 +118,7 @@ def sensor_distortions(problem: Problem, batch: Batch, state: State, noise: Nois
                   for j in range(6)]
     # forward selection: the most significant distortion first, each next one judged with
     # those already taken freed too (correlated candidates do not all light up)
+    order = pose_order(batch)          # the jackknife's pose groups, the same for every one
     taken: list[int] = []
     out = []
     while True:
@@ -149,7 +150,7 @@ def sensor_distortions(problem: Problem, batch: Batch, state: State, noise: Nois
         def std_of(i: int) -> float:
             sel = base + [P + i]
             return _jackknife_std(Z, counts, P, k, taken + [i], noise, H[np.ix_(sel, sel)],
-                                  pose_order(batch))
+                                  order)
 
         best = _most_significant([c for c in cands if c["_matters"]], Z_LIMIT, std_of)
         if best is None:

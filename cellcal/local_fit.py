@@ -18,7 +18,7 @@ from cellcal.model import (Batch, Problem, State, local_coordinates,
                            points_in_reference_frame, retract)
 from cellcal.noise import NoiseModel
 from cellcal.observability import STD_LIMIT_M, Observability, analyse
-from cellcal.stats import median, spread_rows
+from cellcal.stats import median
 
 PLAIN_WIDEN = 1.5         # plain weights: robot error shows as per-pose offsets (heavier tails)
 HOLD_INLIERS = 0.9        # a fit moved back along its held directions keeps this share of its
@@ -240,13 +240,7 @@ def characteristic_lengths(problem: Problem, batch: Batch, state: State) -> np.n
     """Metres per unit of each freed parameter: the points' typical distance from the sensor
     for its rotations, from the reference frame's origin for a plane's tilt; 1 for lengths."""
     L = np.ones(len(problem.all_names))
-    cached = getattr(batch, "_length_sample", None)       # (a few poses' points, sensor part)
-    if cached is None:
-        rows = spread_rows(len(batch.A_R), 200)
-        few = batch.subset(rows, 50)
-        cached = few, max(float(median(np.linalg.norm(few.p_s[few.mask], axis=1))), 1e-3)
-        batch._length_sample = cached
-    batch, L[3:6] = cached
+    batch, L[3:6] = batch.length_sample()
     if problem.reference_kind == "plane":
         p_ref = points_in_reference_frame(batch, state.X)[batch.mask]
         L[6:8] = max(float(median(np.linalg.norm(p_ref, axis=1))), 1e-3)

@@ -27,6 +27,7 @@ from cellcal import frames
 from cellcal.dataset import Header, Sample
 from cellcal.geometry import Pose, so3_exp, so3_log
 from cellcal.references import Plane, Reference, Sphere
+from cellcal.stats import median, spread_rows
 
 
 def cross3(a, b) -> np.ndarray:
@@ -150,6 +151,17 @@ class Batch:
     pose_index: np.ndarray
     mount: str
     axes: np.ndarray | None = None
+
+    def length_sample(self) -> tuple["Batch", float]:
+        """(a few poses' points: at most 200 poses x 50 points, spread over the batch; their
+        median distance from the sensor, m, at least 1 mm: the lever that makes a turn of the
+        sensor metres), worked out once and kept on the batch."""
+        kept = getattr(self, "_length_sample", None)
+        if kept is None:
+            few = self.subset(spread_rows(len(self.A_R), 200), 50)
+            kept = few, max(float(median(np.linalg.norm(few.p_s[few.mask], axis=1))), 1e-3)
+            self._length_sample = kept
+        return kept
 
     @staticmethod
     def from_samples(mount: str, samples: list[Sample]) -> "Batch":

@@ -194,9 +194,8 @@ def analyse(H: np.ndarray, problem: Problem, lengths: np.ndarray | None = None,
     Ne = np.array(null).T if null else np.zeros((P, 0))
     if held is not None and held.shape[1]:
         Ne = _joined(held * L[:, None], Ne)
-        null = list(Ne.T)
     B = _complement(Ne, P)
-    if null:
+    if Ne.shape[1]:
         A_inv = np.linalg.pinv(B.T @ He @ B, hermitian=True)
         Ce = B @ A_inv @ B.T
     else:                               # all determined: the inverse from the eigenpairs above

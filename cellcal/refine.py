@@ -96,9 +96,8 @@ def refine_and_judge(problem, batch, sub, dataset, fits: dict, weights: str, emp
     fit = fits[chosen]
     polished = fit
     if sub is not batch:
-        # the noise judged on the subsample is kept: what was chosen is what is polished
-        # a polish that keeps going where the subsample's fit has stopped: that minimum is
-        # kept, judged on all points
+        # the noise judged on the subsample is kept: what was chosen is what is polished (a
+        # polish that keeps going where the subsample's fit had stopped keeps that minimum)
         polished = converged_or_start(problem, batch, local_fit(
             problem, batch, fit.state, fit.noise, False, max_iter=8, loss0="tukey"), fit,
             fit.noise, False)

@@ -453,13 +453,13 @@ class UrRobot(UrLinks):
         if self._ctl is not None and self._rcv is not None:
             try:
                 self._fresh()
-                if not self._playing():             # not our stop: no silent re-upload later
-                    self._foreign_stop = self._rcv.getRuntimeState()
-                if self._playing():
-                    if self._last_move == "j":
-                        self._ctl.stopJ(STOPJ_DECEL_RAD_S2, False)
-                    else:
-                        self._ctl.stopL(STOPL_DECEL_M_S2, False)
+                runtime = self._rcv.getRuntimeState()
+                if runtime != st.RUNTIME_PLAYING:   # not our stop: no silent re-upload later
+                    self._foreign_stop = runtime
+                elif self._last_move == "j":
+                    self._ctl.stopJ(STOPJ_DECEL_RAD_S2, False)
+                else:
+                    self._ctl.stopL(STOPL_DECEL_M_S2, False)
                 confirmed = self._at_rest(CONFIRM_S)
                 if not confirmed:
                     log.warning("%s: stopL/stopJ did not bring the arm to rest: stopping the "
