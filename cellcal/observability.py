@@ -49,7 +49,7 @@ class Observability:
     @cached_property
     def observable_basis(self) -> np.ndarray:
         """(P, P - k) orthonormal basis of the complement of the null space."""
-        return _complement(self.null_space, self.covariance.shape[0])
+        return complement(self.null_space, self.covariance.shape[0])
 
     def damped_step(self, H: np.ndarray, g: np.ndarray, lam: float) -> np.ndarray:
         """The Levenberg-Marquardt step ``-(H + lam diag H)^-1 g`` within the observable
@@ -136,7 +136,7 @@ def _joined(held: np.ndarray, more: np.ndarray) -> np.ndarray:
     return np.array(out).T if out else np.zeros((held.shape[0], 0))
 
 
-def _complement(N: np.ndarray, P: int) -> np.ndarray:
+def complement(N: np.ndarray, P: int) -> np.ndarray:
     """An orthonormal basis (P, P - k) of the complement of the span of ``N (P, k)``."""
     if not N.shape[1]:
         return np.eye(P)
@@ -194,7 +194,7 @@ def analyse(H: np.ndarray, problem: Problem, lengths: np.ndarray | None = None,
     Ne = np.array(null).T if null else np.zeros((P, 0))
     if held is not None and held.shape[1]:
         Ne = _joined(held * L[:, None], Ne)
-    B = _complement(Ne, P)
+    B = complement(Ne, P)
     if Ne.shape[1]:
         A_inv = np.linalg.pinv(B.T @ He @ B, hermitian=True)
         Ce = B @ A_inv @ B.T
@@ -209,7 +209,7 @@ def analyse(H: np.ndarray, problem: Problem, lengths: np.ndarray | None = None,
         if ev[-1] <= std_limit_m ** 2:
             break
         Ne = np.hstack([Ne, EV[:, -1:]])
-        B = _complement(Ne, P)
+        B = complement(Ne, P)
         if not B.shape[1]:
             Ce = np.zeros((P, P))
             break
@@ -222,7 +222,7 @@ def analyse(H: np.ndarray, problem: Problem, lengths: np.ndarray | None = None,
         G = np.linalg.pinv(Ne) * (np.asarray(guess_std, dtype=float) * L)  # metre-equivalent
         Ce = Ce + D @ (G @ G.T) @ D.T
     cov = Ce / np.outer(L, L)
-    share = (_complement(B, P) ** 2).sum(axis=1) if Ne.shape[1] else np.zeros(P)
+    share = (complement(B, P) ** 2).sum(axis=1) if Ne.shape[1] else np.zeros(P)
     if guess_std is not None and Ne.shape[1]:
         _add_held_turns(cov, share, list(free), np.asarray(guess_std, dtype=float))
     std = [None if share[k] > SHARE_TOL else float(np.sqrt(max(cov[k, k], 0.0)))

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from cellcal.candidates import separating_hint
+from cellcal.cost_profile import hold_flat_directions
 from cellcal.empirical import jackknife
 from cellcal.local_fit import (LocalFit, converged_or_start, held_at_first_guess,
                                local_fit, observability_at)
@@ -103,7 +104,8 @@ def refine_and_judge(problem, batch, sub, dataset, fits: dict, weights: str, emp
             fit.noise, False)
     fitted = polished.state
     if state0 is not None:
-        polished = held_at_first_guess(problem, batch, polished, state0)
+        polished = hold_flat_directions(problem, batch, held_at_first_guess(
+            problem, batch, polished, state0), state0)
     if polished is not fit:
         fit = polished
         if empirical:
