@@ -6,7 +6,8 @@ robot and a sensor, and nothing else touches a device during a procedure.
   procedure can skip a pose or end cleanly; what it does not catch ends the run.
 * Safety: in a ``finally`` the engine stops every device a step commanded (the robot after a
   ``Move`` or ``SetTcp``, a sensor that has a ``stop``), on any error and on Ctrl-C / SIGTERM
-  (``KeyboardInterrupt``); a stop is logged, never raised.
+  (``KeyboardInterrupt``); a stop is logged, never raised, and a signal that arrives while
+  the devices are being stopped ends the run once they are (nothing after it runs).
 * Every ``Record`` is appended to the dataset at once (``DatasetWriter``: flushed and fsynced),
   so a run that dies keeps every pose it finished.
 * Progress is an observer (``Observer``) the caller attaches; the engine only tells it which
@@ -36,6 +37,7 @@ from cellcal.procedures.steps import (AskController, CheckDevices, Measure, Meas
 log = logging.getLogger("cellcal.procedures.engine")
 
 PromptFn = Callable[[Prompt], bool]
+STOP_TRIES = 3            # a stop cut short by Ctrl-C / SIGTERM is tried again this often
 
 
 class Observer(Protocol):
@@ -79,6 +81,7 @@ class Engine:
         """Carry out ``procedure``; returns its return value."""
         observers = list(observers)
         self._commanded = []
+        in_flight: Optional[BaseException] = None
         try:
             result: Any = None
             error: Optional[BaseException] = None
@@ -100,32 +103,55 @@ class Engine:
                     continue
                 for o in observers:
                     o.step_done(step, result)
+        except BaseException as e:
+            in_flight = e
+            raise
         finally:
-            procedure.close()
-            self._stop_commanded()
+            interrupt = self._stop_commanded()          # the devices first: nothing delays it
+            try:
+                procedure.close()
+            except KeyboardInterrupt as e:
+                interrupt = interrupt or e
             for o in observers:
                 try:
                     o.close()
                 except Exception as e:  # noqa: BLE001 - progress must not mask the outcome
                     log.error("progress observer failed: %s", e)
+            if interrupt is not None and in_flight is None:
+                # Ctrl-C or SIGTERM while the devices were being stopped at the end: they are
+                # stopped now, and the run ends as the signal asked (nothing after it runs)
+                raise interrupt
 
     def _touch(self, device) -> None:
         if device is not None and all(device is not d for d in self._commanded):
             self._commanded.append(device)
 
-    def _stop_commanded(self) -> None:
-        """Stop every device a step commanded; logs failures, never raises."""
+    def _stop_commanded(self) -> Optional[KeyboardInterrupt]:
+        """Stop every device a step commanded; logs failures, never raises. A Ctrl-C or SIGTERM
+        (``KeyboardInterrupt``) that cuts a stop short is held: that stop is tried again (up to
+        ``STOP_TRIES`` times), the others go on, and the first such signal is returned for the
+        caller to raise once every device is stopped."""
+        interrupt: Optional[KeyboardInterrupt] = None
         for dev in self._commanded:
             stop = getattr(dev, "stop", None)
             if stop is None:
                 continue
             name = getattr(dev, "name", "device")
-            try:
-                stop()
-                log.info("%s stopped", name)
-            except BaseException as e:  # noqa: BLE001 - a stop must never raise
-                log.error("could not stop %s: %s", name, e)
+            for _ in range(STOP_TRIES):
+                try:
+                    stop()
+                    log.info("%s stopped", name)
+                    break
+                except KeyboardInterrupt as e:
+                    interrupt = interrupt or e
+                    log.info("stopping %s was interrupted by a signal: stopping it again", name)
+                except BaseException as e:  # noqa: BLE001 - a stop must never raise
+                    log.error("could not stop %s: %s", name, e)
+                    break
+            else:
+                log.error("could not stop %s: every try was interrupted by a signal", name)
         self._commanded = []
+        return interrupt
 
     def _name(self) -> str:
         return getattr(self.robot, "name", "robot")

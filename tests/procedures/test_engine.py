@@ -141,3 +141,64 @@ def test_a_simulated_averaging_sensor_records_spread_and_read_counts(tmp_path):
     s = read_dataset(tmp_path / "avg.jsonl").samples[0]
     assert s.extra["reads"] == 4 and s.extra["used"] + s.extra["rejected"] <= 4
     assert s.extra["spread_m"] > 0
+
+
+class InterruptedStops(CountingStops):
+    """A robot whose first ``interrupted`` stops are cut short by a signal (as SIGTERM at the
+    end of the last pose, an outside audit: the run went on, wrote the tool frame back, exit 0)."""
+
+    def __init__(self, robot, interrupted=1, signal=KeyboardInterrupt):
+        super().__init__(robot)
+        self.interrupted, self.signal = interrupted, signal
+
+    def stop(self):
+        self.stops += 1
+        if self.stops <= self.interrupted:
+            raise self.signal("terminated")
+        self.robot.stop()
+
+
+@pytest.mark.parametrize("interrupted", [1, 3])
+def test_a_signal_while_the_robot_is_stopped_ends_the_run_once_it_is(tmp_path, interrupted):
+    """The stop cut short is tried again (three tries in all), and the signal is raised after
+    it: nothing the procedure would do after its last step runs, every pose is kept."""
+    from cellcal.procedures.cli import Terminated
+    engine, robot, poses, writer = make_engine(tmp_path)
+    engine.robot = robot = InterruptedStops(robot.robot, interrupted, Terminated)
+    after = []
+
+    def procedure():
+        n = yield from measure_poses(poses, set(), averaging=1)
+        after.append(n)                    # e.g. solving and writing the tool frame back
+        return n
+    with pytest.raises(Terminated):
+        engine.run(procedure())
+    writer.close()
+    assert robot.stops == min(interrupted + 1, 3)
+    assert after == [4]                    # the procedure finished its steps before the stop ...
+    assert len(read_dataset(tmp_path / "run.jsonl").samples) == 4
+    # ... and the caller, which would write back, never gets its result: the signal is raised
+
+
+def test_a_signal_during_a_move_is_the_one_raised_not_a_second_one_during_the_stop(tmp_path):
+    """Ctrl-C during a move, then SIGTERM during the stop it causes: the Ctrl-C ends the run
+    (exit 130, the first signal), and the stop is tried again."""
+    from cellcal.procedures.cli import Terminated
+    engine, robot, poses, writer = make_engine(tmp_path)
+    engine.robot = robot = InterruptedStops(robot.robot, 1, Terminated)
+    moves = {"n": 0}
+
+    def interrupted_at_the_third(real):
+        def move(*a, **k):
+            moves["n"] += 1
+            if moves["n"] == 3:
+                raise KeyboardInterrupt
+            return real(*a, **k)
+        return move
+    robot.move_j = interrupted_at_the_third(robot.robot.move_j)
+    robot.move_l = interrupted_at_the_third(robot.robot.move_l)
+    with pytest.raises(KeyboardInterrupt) as caught:
+        engine.run(measure_poses(poses, set(), averaging=1))
+    writer.close()
+    assert not isinstance(caught.value, Terminated)
+    assert robot.stops == 2
