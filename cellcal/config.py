@@ -117,6 +117,11 @@ class CalibratedTool(_Strict):
     source: Optional[str] = None
     reference: Optional[ReferenceConfig] = Field(
         None, discriminator="kind", description="the reference as solved with this pose")
+    std_position_mm: Optional[list[Optional[float]]] = Field(
+        None, min_length=3, max_length=3, description="this pose's one-sigma along the parent "
+        "frame's axes (the larger of the model's and the jackknife's), mm; null where held")
+    std_orientation_deg: Optional[list[Optional[float]]] = Field(
+        None, min_length=3, max_length=3, description="about the sensor's own axes, deg")
 
     _pose = field_validator("pose")(classmethod(lambda cls, v: _check_pose(v)))
 

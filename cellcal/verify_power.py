@@ -19,6 +19,14 @@ cell's ``tolerances.verify_detect_mm`` / ``_deg``, by default its ``position_std
 ``orientation_std_deg``): every shift of the size that matters gets the most non-centrality
 (E-optimal for detection, not for estimation). The plan has ``tolerances.verify_poses`` poses,
 more (up to ``MAX_FACTOR`` times as many) when that few cannot detect the shift that matters.
+
+The verdict's test: the stored frame is itself known only to its calibration's one-sigma
+(``tool.calibrated.std_position_mm`` / ``std_orientation_deg``; the tolerances' where none is
+stored or a component was held), so the estimated shift ``delta = -H^-1 g`` has the covariance
+``H^-1 + C`` (``C`` diagonal) and ``T = delta^T (H^-1 + C)^-1 delta``: an unchanged sensor is
+called moved at the rate ``alpha``. A sensor has moved when that test rejects and the estimated
+shift is at least half the shift that matters (a significant shift smaller than that is
+reported, not failed). The plan's detection limit (above) is for an exact stored frame.
 Units: m, rad inside; mm, degrees in ``text``.
 """
 
@@ -41,9 +49,11 @@ from cellcal.observability import analyse
 from cellcal.references import Reference
 
 MAX_FACTOR = 3
+MOVED_SHARE = 0.5         # a detected shift this share of the one that matters fails a verify
 
 __all__ = ["detect", "lambda_star", "DetectionLimit", "detection_limit", "select_for_detection",
-           "ShiftTest", "shift_test", "visible_axes", "verify_plan"]
+           "ShiftTest", "shift_test", "stored_covariance", "verify_shift", "visible_axes",
+           "verify_plan"]
 
 
 def lambda_star(df: int, alpha: float, power: float) -> float:
@@ -216,6 +226,13 @@ class ShiftTest:
     shift_rad: float          # |estimated rotation| (visible axes)
     detected: bool            # p_value < alpha
     limit: DetectionLimit
+    delta: tuple = ()         # the estimated shift (6: m, rad; 0 about a point sensor's beam)
+
+    def moved(self, cell: CellConfig) -> bool:
+        """Detected, and at least ``MOVED_SHARE`` of the shift that matters (``detect``)."""
+        m, rad = detect(cell)
+        return self.detected and (self.shift_m >= MOVED_SHARE * m
+                                  or self.shift_rad >= MOVED_SHARE * rad)
 
     def text(self) -> str:
         word = "a shift detected" if self.detected else "no shift detected"
@@ -230,11 +247,25 @@ def _inliers(r: np.ndarray, floor_m: float) -> np.ndarray:
     return np.abs(r - med) <= 6.0 * sigma
 
 
+def stored_covariance(cell: CellConfig) -> np.ndarray:
+    """(6, 6) diagonal covariance of the stored frame (m^2, rad^2; position along the parent
+    frame's axes, rotation about the sensor's): its calibration's one-sigma
+    (``tool.calibrated``), the tolerances' where none is stored or a component was held."""
+    t, cal = cell.tolerances, cell.tool.calibrated
+    pos = list(getattr(cal, "std_position_mm", None) or [None] * 3)
+    ori = list(getattr(cal, "std_orientation_deg", None) or [None] * 3)
+    std = [(t.position_std_mm if v is None else v) / 1e3 for v in pos] + \
+        [np.radians(t.orientation_std_deg if v is None else v) for v in ori]
+    return np.diag(np.square(std))
+
+
 def shift_test(cell: CellConfig, dataset: Dataset, X: Pose, reference: Reference,
-               noise: Optional[NoiseModel] = None) -> ShiftTest:
+               noise: Optional[NoiseModel] = None,
+               stored: Optional[np.ndarray] = None) -> ShiftTest:
     """The GLR shift test on verify data at the stored ``X`` and ``reference`` (see the module
     doc); isolated spikes (beyond 6 robust sigmas of the median error, at least the sensor's
-    noise) are left out. ``noise``: default the header's, else the data sheet's."""
+    noise) are left out. ``noise``: default the header's, else the data sheet's. ``stored``:
+    the stored frame's covariance (6, 6; ``stored_covariance``), None for an exact one."""
     from cellcal.plan_noise import design_noise
 
     noise = noise or NoiseModel.from_header(dataset.header.noise) or design_noise(cell).noise
@@ -255,30 +286,44 @@ def shift_test(cell: CellConfig, dataset: Dataset, X: Pose, reference: Reference
     vis = visible_axes(cell.sensor.kind)
     Hv, gv = H[np.ix_(vis, vis)], g[vis]
     delta = -np.linalg.lstsq(Hv, gv, rcond=None)[0]
-    T = float(-gv @ delta)
+    if stored is None:
+        T = float(-gv @ delta)
+    else:
+        cov = np.linalg.pinv(Hv, hermitian=True) + stored[np.ix_(vis, vis)]
+        T = float(delta @ np.linalg.solve(cov, delta))
     df = len(vis)
     t = cell.tolerances
     alpha = t.verify_false_alarm
     limit = detection_limit(H, cell.sensor.kind, len(dataset.samples), t.verify_power, alpha)
     p = float(stats.chi2.sf(T, df))
-    rot = delta[3:]
-    return ShiftTest(T, df, p, float(np.linalg.norm(delta[:3])), float(np.linalg.norm(rot)),
-                     p < alpha, limit)
+    full = np.zeros(6)
+    full[vis] = delta
+    return ShiftTest(T, df, p, float(np.linalg.norm(full[:3])), float(np.linalg.norm(full[3:])),
+                     p < alpha, limit, tuple(float(v) for v in full))
 
 
-def verify_rows(cell: CellConfig, dataset: Dataset, X: Pose,
-                reference: Reference) -> list[tuple[str, str]]:
+def verify_rows(cell: CellConfig, test: Optional[ShiftTest]) -> list[tuple[str, str]]:
     """Rows for ``cellcal verify``'s table: the detection limit of the poses measured and the
-    estimated shift (reported beside the verdict, not part of it: the stored frame's own
-    calibration error is not in the test)."""
-    try:
-        t = shift_test(cell, dataset, X, reference)
-    except (np.linalg.LinAlgError, ValueError) as e:
-        return [("detection limit", f"not computed ({e})")]
-    ok = "meets" if t.limit.meets(cell) else "does NOT meet"
+    shift test (``None``: it could not be computed)."""
+    if test is None:
+        return [("detection limit", "not computed (the verify's information is singular)")]
+    ok = "meets" if test.limit.meets(cell) else "does NOT meet"
     m, rad = detect(cell)
-    return [("detection limit", f"{t.limit.text()} ({ok} the tolerances' "
+    word = "the sensor has moved" if test.moved(cell) else (
+        "a shift detected, smaller than half the one that matters" if test.detected
+        else "no shift detected")
+    return [("detection limit", f"{test.limit.text()} ({ok} the tolerances' "
                                 f"{m * 1e3:g} mm / {np.degrees(rad):g} deg)"),
             ("estimated shift",
-             f"{t.shift_m * 1e3:.3f} mm / {np.degrees(t.shift_rad):.3f} deg (not the verdict: "
-             "the stored frame's own calibration error is in it)")]
+             f"{test.shift_m * 1e3:.3f} mm / {np.degrees(test.shift_rad):.3f} deg: {word} "
+             f"(p = {test.p_value:.3g}, the stored frame's own one-sigma counted)")]
+
+
+def verify_shift(cell: CellConfig, dataset: Dataset, X: Pose,
+                 reference: Reference) -> Optional[ShiftTest]:
+    """The verdict's shift test (the stored frame's covariance counted), None when the verify's
+    information is singular."""
+    try:
+        return shift_test(cell, dataset, X, reference, stored=stored_covariance(cell))
+    except (np.linalg.LinAlgError, ValueError):
+        return None

@@ -256,7 +256,7 @@ def _write_back(opts, ui, cell, dev, result, spec, ok: bool, ds_path, header) ->
     previous = start_tool_pose(cell)
     serial = (header.robot or {}).get("serial")
     save_tool_frame(opts.config, X, rms_m=spec["rms"], source=str(Path(ds_path).resolve()),
-                    reference=spec["reference"],
+                    reference=spec["reference"], std=spec.get("std_larger"),
                     robot_serial=None if dev.truth() is not None else serial)
     d_mm, d_deg = previous.distance_to(X)
     ui.print(f"tool frame saved to {opts.config} (previous value kept in tool.history; it "

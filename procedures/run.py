@@ -31,11 +31,13 @@ def default_out_dir(cell: CellConfig, kind: str) -> Path:
     return Path("runs") / f"{stamp}-{kind}-{cell.name}".replace(" ", "_")
 
 
-def require_new(ds_path: Path) -> None:
-    """A run never overwrites a dataset: refuse a folder that has one already."""
+def require_new(ds_path: Path, resumable: bool = True) -> None:
+    """A run never overwrites a dataset: refuse a folder that has one already (``resumable``:
+    the command has ``--resume``, and the message offers it)."""
     if Path(ds_path).exists():
         raise ConfigError(str(ds_path), None, "a dataset is there already: choose another "
-                                              "--out folder, or continue it with --resume")
+                          "--out folder" + (", or continue it with --resume" if resumable
+                                            else ""))
 
 
 def engine_for(cell: CellConfig, dev: Devices, writer: Optional[DatasetWriter], ui) -> Engine:

@@ -49,7 +49,7 @@ class Ui:
         if self.yes:
             self.console.print(f"{question} [dim]yes (--yes)[/dim]")
             return True
-        hint = "[Y/n]" if default else "[y/N]"
+        hint = r"\[Y/n]" if default else r"\[y/N]"        # escaped: not rich markup
         reply = self._input(f"{question} {hint} ")
         if reply is None or not reply.strip():
             return default

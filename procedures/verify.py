@@ -7,7 +7,9 @@ stored reference. Isolated spikes (beyond 6 robust sigmas of the median error, t
 of ``cellcal.drivers.sensors.averaging.robust_keep``) are left out and counted. Pass:
 ``rms <= tolerances.verify_rms_mm`` and ``max_abs <= tolerances.verify_max_mm`` over the inliers,
 and at most ``MAX_OUTLIER_SHARE`` (5 %) of the points left out: the same judgement of a fit as a
-calibration's (``cellcal.procedures.present.fit_problems``). Nothing moves before the plan is
+calibration's (``cellcal.procedures.present.fit_problems``); and the sensor not moved by the
+shift test (``cellcal.verify_power``: a shift detected with the stored frame's own one-sigma
+counted, at least half the one a verify must catch). Nothing moves before the plan is
 shown and approved (``--yes``). The early checks and the retry/replacement of empty poses are a
 calibration's (``cellcal.procedures.checks``, ``steps.measure_poses``); a verify that is not a
 dry run goes into the cell's history, which warns of drift (``cellcal.procedures.history``). Exit status 0 pass, 1 fail, 2 could not run. Metres inside; mm
@@ -49,6 +51,7 @@ class VerifyOutcome:
     report_path: Optional[str] = None
     max_tolerance: Optional[float] = None
     outlier_share_limit: Optional[float] = None
+    shift: Optional[dict] = None
 
     @property
     def exit_code(self) -> int:
@@ -56,14 +59,15 @@ class VerifyOutcome:
 
     def to_json_dict(self) -> dict:
         """``pass``, ``rms`` / ``max_abs`` (inliers, m), ``tolerance`` (the rms one, m),
-        ``tolerances`` (every limit judged against, m and share), ``dataset`` and ``report``
+        ``tolerances`` (every limit judged against, m and share), ``shift`` (the shift test,
+        ``shift_dict``; None when it could not be computed), ``dataset`` and ``report``
         (paths)."""
         return {"pass": bool(self.passed), "rms": float(self.rms),
                 "max_abs": float(self.max_abs), "tolerance": float(self.tolerance),
                 "tolerances": {"rms_m": float(self.tolerance),
                                "max_abs_m": self.max_tolerance,
                                "outlier_share": self.outlier_share_limit},
-                "dataset": self.dataset_path, "report": self.report_path}
+                "shift": self.shift, "dataset": self.dataset_path, "report": self.report_path}
 
 
 SPIKE_SIGMAS = 6.0
@@ -98,7 +102,12 @@ def verify(config: str, ui: Ui, dry_run: bool = False, out_dir: Optional[str] = 
     X, reference = start_tool_pose(cell), start_reference(cell)
     folder = Path(out_dir) if out_dir else run.default_out_dir(cell, "verify")
     ds_path = folder / "verify.jsonl"
-    run.require_new(ds_path)
+    run.require_new(ds_path, resumable=False)
+    if cell.tool.calibrated is not None and cell.tool.calibrated.reference is None:
+        ui.print(f"[yellow]{config}: no reference stored with the calibrated tool frame "
+                 "(tool.calibrated.reference): the verify judges against the drawing's "
+                 "`reference`, which no solve has confirmed; a FAIL may be the reference's "
+                 "error, not the sensor's[/yellow]")
     if dry_run:
         ui.print("[bold]dry run[/bold]: the cell's robot and sensor are replaced by simulated ones")
         if cell.tool.calibrated is None:
@@ -152,11 +161,19 @@ def judge_verify(cell: CellConfig, ds_path: Path, X: Pose, reference, ui: Ui,
     keep = inliers(allp, tol.verify_rms_mm / 1000.0)
     fit = PointFit.of(errors, keep)
     problems = fit_problems(fit, tol.verify_rms_mm, tol.verify_max_mm)
+    shift = verify_power.verify_shift(cell, ds, X, reference)
+    if shift is not None and shift.moved(cell):
+        m, rad = verify_power.detect(cell)
+        problems.append(
+            f"the sensor has moved: estimated shift {shift.shift_m * 1e3:.3f} mm / "
+            f"{np.degrees(shift.shift_rad):.3f} deg (p = {shift.p_value:.2g} with the stored "
+            f"frame's own one-sigma counted), a verify must catch {m * 1e3:g} mm / "
+            f"{np.degrees(rad):g} deg")
     passed = not problems
     rows = fit_rows(fit, tol.verify_rms_mm, tol.verify_max_mm)
     if problems:
         rows.append(("not within the tolerances", "; ".join(problems)))
-    rows += verify_power.verify_rows(cell, ds, X, reference)
+    rows += verify_power.verify_rows(cell, shift)
     rows.append(("verdict", "PASS" if passed else "FAIL"))
     ui.print(rows_table(rows, f"Verify {cell.name}"))
     verdict = "PASS: the stored tool frame still fits" if passed else \
@@ -170,11 +187,22 @@ def judge_verify(cell: CellConfig, ds_path: Path, X: Pose, reference, ui: Ui,
     if passed:
         ui.print("[green]PASS[/green]")
     else:
-        ui.print("[red]FAIL[/red]: recalibrate, starting from the stored frame: "
+        start = "the stored frame" if cell.tool.calibrated is not None else \
+            "the drawing's tool.initial"
+        ui.print(f"[red]FAIL[/red]: recalibrate, starting from {start}: "
                  f"`cellcal calibrate --config {config}`")
     if warning:
         ui.print(f"[yellow]drift: {warning}[/yellow]")
     ui.print(f"dataset: {ds_path}\nreport: {report}")
     return VerifyOutcome(passed, fit.rms_inliers, fit.max_abs_inliers,
                          tol.verify_rms_mm / 1000.0, str(ds_path), str(report),
-                         tol.verify_max_mm / 1000.0, MAX_OUTLIER_SHARE)
+                         tol.verify_max_mm / 1000.0, MAX_OUTLIER_SHARE,
+                         None if shift is None else shift_dict(cell, shift))
+
+
+def shift_dict(cell: CellConfig, t: "verify_power.ShiftTest") -> dict:
+    """The JSON ``shift``: the estimate (m, rad), the test and whether the sensor moved."""
+    m, rad = verify_power.detect(cell)
+    return {"position_m": t.shift_m, "orientation_rad": t.shift_rad,
+            "delta": list(t.delta), "p_value": t.p_value, "detected": bool(t.detected),
+            "moved": bool(t.moved(cell)), "matters_m": m, "matters_rad": rad}

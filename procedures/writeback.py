@@ -73,11 +73,15 @@ def replace_tool_block(text: str, tool: dict, robot_serial: Optional[str] = None
 
 def save_tool_frame(config_path: str | Path, pose: Pose, *, rms_m: Optional[float],
                     source: Optional[str], reference: Optional[dict] = None,
-                    time: Optional[str] = None, robot_serial: Optional[str] = None) -> dict:
+                    time: Optional[str] = None, robot_serial: Optional[str] = None,
+                    std: Optional[dict] = None) -> dict:
     """Store ``pose`` as ``tool.calibrated`` in the cell YAML, the previous calibrated value
     moved to the end of ``tool.history``; ``robot_serial`` (the arm it was measured on) goes
-    into ``robot.serial`` when the file has none (a later run on another arm is warned). The new file is checked with ``load_cell`` before it
-    replaces the old one (atomically). Returns the new ``tool`` mapping."""
+    into ``robot.serial`` when the file has none (a later run on another arm is warned);
+    ``std`` (``{"position": 3 x m, "orientation": 3 x rad}``, None where held): the pose's
+    one-sigma, stored in mm and degrees (a verify tells a moved sensor from the frame's own
+    error by it). The new file is checked with ``load_cell`` before it replaces the old one
+    (atomically). Returns the new ``tool`` mapping."""
     path = str(config_path)
     data = load_yaml(path)
     tool = dict(data.get("tool") or {})
@@ -92,6 +96,11 @@ def save_tool_frame(config_path: str | Path, pose: Pose, *, rms_m: Optional[floa
         entry["rms_m"] = round(float(rms_m), 9)
     if source:
         entry["source"] = str(source)
+    if std:
+        entry["std_position_mm"] = [None if v is None else round(float(v) * 1e3, 6)
+                                    for v in std["position"]]
+        entry["std_orientation_deg"] = [None if v is None else round(float(np.degrees(v)), 6)
+                                        for v in std["orientation"]]
     if reference:
         entry["reference"] = {k: (_round(v) if isinstance(v, (list, tuple, np.ndarray))
                                   else (round(v, 9) if isinstance(v, float) else v))

@@ -106,13 +106,40 @@ def test_verify_json_cli(tmp_path, capsys):
     out = capsys.readouterr().out.strip().splitlines()
     assert rc == 0
     obj = json.loads(out[-1])
-    assert set(obj) == {"pass", "rms", "max_abs", "tolerance", "tolerances", "dataset",
-                        "report"} and len(out) == 1
+    assert set(obj) == {"pass", "rms", "max_abs", "tolerance", "tolerances", "shift",
+                        "dataset", "report"} and len(out) == 1
+    assert obj["shift"]["moved"] is False and obj["shift"]["position_m"] < 1e-4
     assert obj["pass"] is True and 0 < obj["rms"] <= obj["tolerance"] == 5e-5
     assert obj["tolerances"]["rms_m"] == 5e-5 and obj["tolerances"]["outlier_share"] == 0.05
     assert obj["max_abs"] <= obj["tolerances"]["max_abs_m"]
     assert obj["dataset"] == str(tmp_path / "v" / "verify.jsonl")
     assert Path(obj["report"]).exists()
+
+
+@pytest.mark.slow
+def test_verify_fails_a_sensor_moved_three_times_the_shift_that_matters(tmp_path, capsys):
+    """A sensor moved 0.3 mm (a verify must catch 0.1 mm): the residuals' rms stayed just
+    within its tolerance and the verify passed, its own shift estimate (0.36 mm) printed
+    beside the PASS (an outside audit). The shift test, the stored frame's one-sigma (written
+    back with it) counted, now fails it; the unchanged sensor still passes."""
+    cell = make_cell(tmp_path)
+    assert calibrate(CalibrateOptions(str(cell), yes=True, out_dir=str(tmp_path / "c")),
+                     Ui(yes=True)).exit_code == 0
+    stored = yaml.safe_load(cell.read_text())["tool"]["calibrated"]
+    assert len(stored["std_position_mm"]) == 3 and len(stored["std_orientation_deg"]) == 3
+    assert all(0 < v < 0.1 for v in stored["std_position_mm"])
+    before = verify(str(cell), Ui(yes=True), out_dir=str(tmp_path / "v1"))
+    assert before.passed and not before.shift["moved"]
+    data = yaml.safe_load(cell.read_text())
+    pose = data["simulation"]["sensor_pose"]
+    data["simulation"]["sensor_pose"] = [pose[0] + 0.0003] + pose[1:]
+    cell.write_text(yaml.safe_dump(data, sort_keys=False))
+    capsys.readouterr()
+    after = verify(str(cell), Ui(yes=True), out_dir=str(tmp_path / "v2"))
+    out = " ".join(capsys.readouterr().out.split())
+    assert not after.passed and after.exit_code == 1
+    assert after.shift["moved"] and abs(after.shift["position_m"] - 3e-4) < 1e-4
+    assert "the sensor has moved" in out
 
 
 def test_verify_without_calibrated_frame_cannot_run(tmp_path, capsys):

@@ -94,3 +94,18 @@ def test_calibrate_runs_a_saved_plan_of_its_own_cell_only(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert "p.json" in err and "fingerprint" in err and len(err.splitlines()) == 1
     assert not (tmp_path / "r2").exists()
+
+
+def test_a_yes_no_question_shows_its_hint():
+    """The ``[y/N]`` hint was read as rich markup and dropped: the question gave no hint of
+    the default or of what to type (an outside audit)."""
+    import io
+
+    from rich.console import Console
+
+    from cellcal.procedures.ui import Ui
+    for default, hint in ((False, "[y/N]"), (True, "[Y/n]")):
+        out = io.StringIO()
+        ui = Ui(answers=[""], console=Console(file=out, width=200))
+        assert ui.confirm("Start the run?", default) is default
+        assert f"Start the run? {hint}" in out.getvalue()

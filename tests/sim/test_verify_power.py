@@ -82,10 +82,11 @@ def test_verify_rows_name_the_limit_and_the_test():
     world = SimWorld.from_cell(cell, seed=0)
     world.sensor_pose = Pose(X.R, X.t + np.array([0, 0, 0.5e-3]))      # a 0.5 mm shift
     ds = _run(cell, world, [p.T_base_flange for p in plan.poses], 1)
-    rows = dict(verify_power.verify_rows(cell, ds, X, ref))
+    rows = dict(verify_power.verify_rows(cell, verify_power.verify_shift(cell, ds, X, ref)))
     assert "this 6-pose verify detects a shift of" in rows["detection limit"]
     shown_mm = float(rows["estimated shift"].split(" mm")[0])
     assert abs(shown_mm - 0.5) < 0.1
+    assert "the sensor has moved" in rows["estimated shift"]
     t = verify_power.shift_test(cell, ds, X, ref)
     assert abs(t.shift_m - 0.5e-3) < 0.1e-3
 
@@ -132,3 +133,28 @@ def test_shift_test_on_a_pivot_uses_the_three_offset_components():
         assert still.limit.position_m < 1e-4 and still.limit.orientation_rad < np.radians(0.05)
         detected.append((still.detected, moved.detected))
     assert not any(s for s, _ in detected) and all(m for _, m in detected)
+
+
+def test_the_stored_frames_one_sigma_is_counted_in_the_verdicts_test():
+    """A stored frame off by its own one-sigma (stored with it) is not a moved sensor: the
+    shift test with that one-sigma counted rejects about as often as its false-alarm rate, the
+    test for an exact frame nearly always."""
+    cell = load_cell(CELLS / "stripe-plane.yaml")
+    plan, _ = verify_power.verify_plan(cell, n_poses=8)
+    truth = Pose.from_ur(cell.simulation.sensor_pose)
+    ref = reference_from_dict(cell.simulation.reference.model_dump())
+    std_m, std_rad = 5e-5, np.radians(0.02)
+    stored = np.diag([std_m ** 2] * 3 + [std_rad ** 2] * 3)
+    rng = np.random.default_rng(3)
+    exact = counted = 0
+    runs = 40
+    for k in range(runs):
+        world = SimWorld.from_cell(cell, seed=k)
+        ds = _run(cell, world, [p.T_base_flange for p in plan.poses], 100 + k)
+        off = Pose.from_ur(np.r_[rng.normal(0, std_m, 3), 0, 0, 0]) @ Pose.from_ur(
+            np.r_[0, 0, 0, rng.normal(0, std_rad, 3)])
+        X = Pose(truth.R @ off.R, truth.t + off.t)          # the stored frame's own error
+        exact += verify_power.shift_test(cell, ds, X, ref).detected
+        counted += verify_power.shift_test(cell, ds, X, ref, stored=stored).detected
+    assert exact >= runs * 0.8
+    assert counted <= runs * 0.1
