@@ -139,6 +139,12 @@ def finish_diagnostics(res, problem: Problem, batch: Batch, n_total: int, shapes
         res.noise_check = res.noise = res.model_noise = res.prediction_error = None
         res.noise_dof = None
         res.warnings = [w for w in res.warnings if not w.startswith(noise_check.WARNINGS)]
+    elif res.failure:
+        res.warnings.append(res.failure)
+        # no one-sigma for a pose the flange poses do not fit (a robot error of 8 mm / 24 deg
+        # per pose gave a confident pose 260 mm off with exit 0)
+        res.std_position = res.std_orientation = [None] * 3
+        res.std_position_empirical = res.std_orientation_empirical = [None] * 3
     noise = res.model_noise or res.noise
     if noise is not None:
         res.residual_patterns = residual_patterns(problem, batch, State(res.sensor_pose,
@@ -219,3 +225,28 @@ def _disagreement(res) -> None:
     elif min(ratios) < 0.5 and len(res.residuals_per_pose) >= 8:
         res.warnings.append("the leave-one-pose-out one-sigma is below half the model's in "
                             "some component: the noise model may be pessimistic")
+
+
+ROBOT_LIMIT_M = 0.005               # a per-pose robot error beyond these (a UR repeats to
+ROBOT_LIMIT_RAD = np.radians(2.0)   # 0.03-0.1 mm) says the flange poses do not fit the points,
+SENSOR_LIMIT_M = 0.005              # as a sensor noise beyond this does (1 um to 1 mm is real)
+
+
+def implausible_noise(noise, robot_seen: bool = True) -> str:
+    """The failure when the per-pose model's estimated noise (``noise``, m and rad) is beyond
+    any arm's or sensor's: the flange poses and the points do not belong together; else "".
+    ``robot_seen``: the robot part is estimated (not with one reading a pose, which cannot
+    tell it from the sensor's: there it is a floor, not a reading)."""
+    if noise is None:
+        return ""
+    robot = robot_seen and (noise.robot_position_m > ROBOT_LIMIT_M
+                            or noise.robot_orientation_rad > ROBOT_LIMIT_RAD)
+    if not robot and noise.sensor_m <= SENSOR_LIMIT_M:
+        return ""
+    need = (f"a robot error of {noise.robot_position_m * 1e3:.2f} mm / "
+            f"{np.degrees(noise.robot_orientation_rad):.2f} deg per pose" if robot else
+            f"a sensor noise of {noise.sensor_m * 1e3:.2f} mm per point")
+    return (f"the flange poses do not fit the points: the residuals need {need}, where an arm "
+            "repeats to about 0.03-0.1 mm: check the flange poses (metres, a rotation vector "
+            "in radians), that each pose's points are its own (a recorder one line off), the "
+            "points' units (metres) and the reference's size; no result is given")

@@ -200,8 +200,9 @@ def variance_components(Z1: np.ndarray, counts: np.ndarray, P: int, fit_noise: N
     # the estimate (nu = 2 theta^2 / var(theta), Satterthwaite; at most MAX_INFLATION): with
     # few poses the estimate itself is uncertain and a one-sigma from it alone is too small on
     # average (Student's t). The orientation part, seldom well determined, is floored instead.
-    nu = 2.0 * theta[:2] ** 2 / np.maximum(se[:2] ** 2, 1e-300)
-    f = np.where(nu > 2.0, nu / np.maximum(nu - 2.0, 1e-300), np.inf)
+    with np.errstate(over="ignore"):    # a variance known exactly: nu = inf, f = 1
+        nu = 2.0 * theta[:2] ** 2 / np.maximum(se[:2] ** 2, 1e-300)
+    f = np.where(nu > 2.0, 1.0 + 2.0 / np.maximum(nu - 2.0, 1e-300), np.inf)
     f = np.where(np.isfinite(se[:2]), np.minimum(f, MAX_INFLATION), 1.0)
     return NoiseModel(float(np.sqrt(theta[0] * f[0])), float(np.sqrt(theta[1] * f[1])),
                       float(np.sqrt(theta[2])))
@@ -275,7 +276,10 @@ def _quadratic_forms(Z1: np.ndarray, counts: np.ndarray, P: int, fit_noise: Nois
     W = X_f @ GJ_all                                             # (n, 6, P)
     H = np.einsum("n,nij->ij", a_f, Z1[:, 1:1 + P, 1:1 + P]) + \
         np.einsum("nki,nkj->ij", GJ_all, W)
-    Hp = _observable_pinv(H)
+    try:
+        Hp = _observable_pinv(H)
+    except np.linalg.LinAlgError:       # a pose in other units makes it numerically singular
+        return None
     SJ = a_f[:, None, None] * GJ_all + GG_all @ W                # G^T Sf J
     Nf = [_sfsf(a_f, Z1, P, W, GG_all, GJ_all),                   # sum J^T Sf V_l Sf J
           np.einsum("nki,nkj->ij", SJ[:, :3], SJ[:, :3]),
@@ -393,7 +397,8 @@ def _inverse_op(GG: np.ndarray, noise: NoiseModel):
 def _observable_pinv(H: np.ndarray, tol: float = 1e-9) -> np.ndarray:
     """The pseudo-inverse of a Jacobi-scaled information matrix (what the fit could move)."""
     d = np.sqrt(np.maximum(np.diag(H), 1e-300))
-    w, U = np.linalg.eigh(H / np.outer(d, d))
+    with np.errstate(over="ignore", invalid="ignore"):
+        w, U = np.linalg.eigh(H / np.outer(d, d))
     keep = w > tol * max(w.max(), 1e-300)
     return (U[:, keep] / w[keep]) @ U[:, keep].T / np.outer(d, d)
 

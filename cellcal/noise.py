@@ -48,8 +48,10 @@ class NoiseModel:
 
     @staticmethod
     def from_header(noise: dict | None) -> "NoiseModel | None":
-        """From a dataset header's ``noise`` object (missing keys take the defaults)."""
-        if not noise:
+        """From a dataset header's ``noise`` object (missing keys take the defaults); None
+        when there is none, or when it says the sensor is exact (``sensor: 0``, which no sensor
+        is: no statement to weight by, the noise is estimated)."""
+        if not noise or noise.get("sensor", DEFAULT_SENSOR_M) == 0:
             return None
         return NoiseModel(noise.get("sensor", DEFAULT_SENSOR_M),
                           noise.get("robot_position", DEFAULT_ROBOT_POSITION_M),

@@ -13,12 +13,12 @@ import numpy as np
 from cellcal.candidates import separating_hint
 from cellcal.cost_profile import hold_flat_directions
 from cellcal.empirical import jackknife
-from cellcal.local_fit import (LocalFit, converged_or_start, held_at_first_guess,
-                               local_fit, observability_at)
+from cellcal.local_fit import (LocalFit, characteristic_lengths, converged_or_start,
+                               held_at_first_guess, local_fit, observability_at)
 from cellcal.model import Problem, State, residuals
 from cellcal.noise import NoiseModel
 from cellcal.noise_check import NoiseCheck
-from cellcal.observability import Observability
+from cellcal.observability import STD_LIMIT_M, Observability
 from cellcal.result import SolveResult
 
 MODEL_MARGIN = 0.85      # plain weights are chosen when they predict held-out poses 15 % better
@@ -58,6 +58,14 @@ def _sandwich(problem, batch, fit: LocalFit, model: NoiseModel) -> Observability
     return Observability(cov, std, obs.null_space, obs.unobservable, full[:3], full[3:6])
 
 
+def _determined_under(problem, batch, fit: LocalFit, model: NoiseModel) -> bool:
+    """Whether ``fit``'s covariance under ``model`` (``_sandwich``) stays within
+    ``STD_LIMIT_M`` (metre-equivalent) along every direction."""
+    cov = _sandwich(problem, batch, fit, model).covariance
+    L = characteristic_lengths(problem, batch, fit.state)
+    return bool(np.linalg.eigvalsh(cov * np.outer(L, L))[-1] <= STD_LIMIT_M ** 2)
+
+
 def _jackknife_of(problem, batch, f: LocalFit, inliers: np.ndarray | None = None):
     """``inliers``: the points judged (default: the fit's own); a comparison of weightings
     judges both on the same points."""
@@ -91,7 +99,11 @@ def refine_and_judge(problem, batch, sub, dataset, fits: dict, weights: str, emp
         # predict up to 10 % better with 10-20 poses, and chosen there they cost 1.5-3x in
         # rotation on designed plans); otherwise the per-pose model
         better = jks["plain"].prediction_error_m < MODEL_MARGIN * jks["model"].prediction_error_m
-        chosen = "plain" if better else "model"
+        # ... and when, under the model, they still determine every direction (their one-sigma
+        # there is no number the fit's own analysis judged: flange poses that do not fit the
+        # points gave 5-185 mm with exit 0)
+        chosen = "plain" if better and _determined_under(problem, sub, fits["plain"],
+                                                         fits["model"].noise) else "model"
     paired = _paired_difference(jks.get("model"), jks.get("plain"))
     judged = dict(jks)                  # the figures the choice was made on (the subsample)
     fit = fits[chosen]

@@ -55,6 +55,7 @@ class SolveResult:
     alternatives: list = field(default_factory=list)
     ambiguous: str = ""
     clutter: str = ""
+    failure: str = ""                  # a result not to be trusted (exit 1), in words
     model_noise: NoiseModel | None = None  # the per-pose model's estimate (beside plain weights)
     inliers: np.ndarray | None = None     # (n, m) over the solved batch; not in the JSON
     # the fit's own minimum, where held directions were then moved back to the first guess
@@ -76,11 +77,14 @@ class SolveResult:
 
     @property
     def exit_code(self) -> int:
-        """1 not converged, 5 mostly clutter, 4 ambiguous, 3 unobservable direction, else 0."""
+        """1 not converged or a failure, 5 mostly clutter, 4 ambiguous, 3 unobservable
+        direction, else 0."""
         if not self.converged:
             return 1
         if self.clutter:
             return 5
+        if self.failure:
+            return 1
         if self.ambiguous:
             return 4
         return 3 if self.unobservable else 0
@@ -117,6 +121,7 @@ class SolveResult:
             "ambiguous": self.ambiguous or None,
             "alternatives": self.alternatives,
             "clutter": self.clutter or None,
+            "failure": self.failure or None,
         })
 
 

@@ -21,7 +21,8 @@ import numpy as np
 from cellcal.candidates import (Candidate, ambiguity, hold_pure_rotations, inlier_rms,
                                  score_all)
 from cellcal.dataset import Dataset, Sample
-from cellcal.diagnostics import finish_diagnostics
+from cellcal.diagnostics import finish_diagnostics, implausible_noise
+from cellcal.far_poses import far_poses
 from cellcal.errors import SolveError
 from cellcal.local_fit import LocalFit, converged_or_start, local_fit, reestimate
 from cellcal.model import Batch, Problem, State, residuals
@@ -181,6 +182,7 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
         return solve_roebrock(dataset, problem, Batch.from_samples(header.mount,
                                                                    dataset.samples))
     stated = NoiseModel.from_header(header.noise)
+    exact = bool(header.noise) and stated is None   # "sensor": 0 (see NoiseModel.from_header)
     fixed = noise is not None
     prior = noise or stated or NoiseModel()
     estimate = not fixed
@@ -189,6 +191,10 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
     if segment_poses and problem.sensor_kind != "point":
         samples, shapes = _segmented(samples, problem, header.reference,
                                      prior.sensor_m if (stated or fixed) else None)
+    # (the shapes' points: clutter does not make a pose far, nor hide one)
+    far = far_poses(samples, header.mount, header.initial)
+    samples = [replace(s, points=np.zeros((0, 3))) if i in far else s
+               for i, s in enumerate(samples)]
     batch = Batch.from_samples(header.mount, samples).for_reference(header.reference)
     n_total = n_measured * batch.per_point           # residuals of every measured point
     skipped = [s for s in (shapes or []) if not s.found]
@@ -275,7 +281,13 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
                 dof = estimate_degrees_of_freedom(problem, sub, fits["model"])
     res = refine_and_judge(problem, batch, sub, dataset, fits, weights, empirical, check,
                            used_global, state0)
+    if "model" in fits:                 # the noise the per-pose model had to estimate
+        res.failure = implausible_noise(res.model_noise, problem.sensor_kind != "point")
     res.noise_dof = dof
+    if exact:
+        res.warnings.append("the header's noise says the sensor is exact (noise.sensor: 0), "
+                            "which no sensor is: it is not used, the noise is estimated from "
+                            "the residuals")
     few = few_degrees_warning(len(dataset.samples), dof)
     if few:
         res.warnings.append(few)
@@ -290,9 +302,16 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
         _check_radius(res, problem, sub, anchor.noise)
     finish_diagnostics(res, problem, batch, n_total, shapes, dataset,
                        CLUTTER_LIMITS[problem.sensor_kind])
-    if res.determines_nothing:          # (mostly clutter leaves no one-sigma either)
+    if far:
+        ids = [dataset.samples[i].id for i in far]
+        res.skipped_poses += [{"id": dataset.samples[i].id, "reason": f"its points lie {d:.1f} m "
+                               "from the other poses'"} for i, d in far.items()]
+        res.warnings.append(f"{len(far)} pose(s) left out, their points lie far from every other "
+                            f"pose's ({', '.join(f'{far[i]:.1f} m' for i in far)}: a flange pose "
+                            f"or points in other units?): {', '.join(map(str, ids))}")
+    if res.determines_nothing:          # (mostly clutter and a failure leave no one-sigma)
         res.sensor_pose, res.reference = state0.X, state0.reference
-    if res.clutter:                     # a fit to clutter has no rival worth naming
+    if res.clutter or res.failure:      # a fit to clutter has no rival worth naming
         res.ambiguous, res.alternatives = "", []
     return res
 

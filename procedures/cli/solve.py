@@ -78,12 +78,16 @@ def run(args) -> int:
             print(f"cellcal solve: {result.ambiguous}", file=sys.stderr)
         if not result.converged:
             print(f"cellcal solve: {result.message}", file=sys.stderr)
-    elif result.clutter:               # no numbers that cannot be trusted
+        elif result.failure:
+            print(f"cellcal solve: {result.failure}", file=sys.stderr)
+    elif result.clutter or result.failure:      # no numbers that cannot be trusted
         from cellcal.formatting import new_console  # noqa: PLC0415
         console = new_console()
-        console.print(f"[bold red]{result.clutter}[/]")
+        verdict = result.clutter or result.failure
+        console.print(f"[bold red]{verdict}[/]")
         for w in result.warnings:
-            console.print(f"[bold yellow]warning:[/] {w}")
+            if w != verdict:
+                console.print(f"[bold yellow]warning:[/] {w}")
     else:
         from cellcal.formatting import print_result  # noqa: PLC0415
         print_result(result, ds.header.mount)

@@ -33,9 +33,10 @@ def test_solve_json_follows_the_spec(capsys, tmp_path):
     added = {"exit", "std_empirical", "std_larger", "weights", "prediction_error", "noise",
              "noise_model", "noise_check", "noise_dof", "rejected_share", "skipped_poses",
              "silent_poses", "residual_patterns", "sensor_distortions", "radius_check",
-             "warnings", "ambiguous", "alternatives", "clutter"}
+             "warnings", "ambiguous", "alternatives", "clutter", "failure"}
     assert set(res) == spec | added
     assert res["exit"] == 0 and res["ambiguous"] is None and res["clutter"] is None
+    assert res["failure"] is None
     assert all(e >= m for e, m in zip(res["std_larger"]["position"], res["std"]["position"]))
     assert len(res["sensor_pose"]) == 6 and res["converged"] is True
     assert len(res["std"]["position"]) == 3 and all(v > 0 for v in res["std"]["orientation"])

@@ -151,7 +151,9 @@ def test_random_point_readings_give_no_pose_with_a_one_sigma():
         for s in ds.samples:
             s.points = np.array([[0.0, 0.0, rng.uniform(0.5, 1.5) * d0]])
         res = solve(ds)
-        assert res.exit_code in (3, 5) and not res.ambiguous, seed
+        # (1: a sensor noise of centimetres, which no sensor has, gives no result either)
+        assert res.exit_code in (1, 3, 5) and not res.ambiguous, seed
+        assert res.exit_code != 1 or res.failure.startswith("the flange poses do not fit"), seed
         assert res.std_position_larger == [None] * 3, seed
         assert res.std_orientation_larger == [None] * 3, seed
 
