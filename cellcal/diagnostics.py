@@ -139,12 +139,6 @@ def finish_diagnostics(res, problem: Problem, batch: Batch, n_total: int, shapes
         res.noise_check = res.noise = res.model_noise = res.prediction_error = None
         res.noise_dof = None
         res.warnings = [w for w in res.warnings if not w.startswith(noise_check.WARNINGS)]
-    elif res.failure:
-        res.warnings.append(res.failure)
-        # no one-sigma for a pose the flange poses do not fit (a robot error of 8 mm / 24 deg
-        # per pose gave a confident pose 260 mm off with exit 0)
-        res.std_position = res.std_orientation = [None] * 3
-        res.std_position_empirical = res.std_orientation_empirical = [None] * 3
     noise = res.model_noise or res.noise
     if noise is not None:
         res.residual_patterns = residual_patterns(problem, batch, State(res.sensor_pose,
@@ -179,6 +173,13 @@ def finish_diagnostics(res, problem: Problem, batch: Batch, n_total: int, shapes
                 "be wrong (a scale error or a tilt of the laser plane)")
     _undetermined(res, batch)
     _disagreement(res)
+    if res.failure and not res.clutter:
+        res.warnings.append(res.failure)
+        # no one-sigma for a pose not to be trusted (a robot error of 8 mm / 24 deg per pose
+        # gave a confident pose 260 mm off with exit 0); the diagnostics above were judged
+        # with it (a scale along the stripe is also a radius that looks wrong)
+        res.std_position = res.std_orientation = [None] * 3
+        res.std_position_empirical = res.std_orientation_empirical = [None] * 3
 
 
 UNDETERMINED_CLUTTER = 0.5   # rejected share above which an undetermined result is clutter

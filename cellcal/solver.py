@@ -319,8 +319,9 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
 def _check_radius(res: SolveResult, problem: Problem, batch: Batch, noise: NoiseModel) -> None:
     """A sphere of stated radius refitted with its radius free (from the result, on ``batch``):
     a radius that differs by more than ``RADIUS_SIGMAS`` of its one-sigma and 0.2 %, and fits
-    the points markedly better, is named (a wrong radius biases the sensor pose, and the
-    residuals would otherwise be blamed on the sensor)."""
+    the points markedly better, is named, and for a stripe or a camera the result is a failure
+    (a wrong radius biases the sensor pose, and the residuals would otherwise be blamed on the
+    sensor)."""
     ref = res.reference
     if not isinstance(ref, Sphere) or problem.radius_free or ref.radius <= 0:
         return
@@ -340,8 +341,15 @@ def _check_radius(res: SolveResult, problem: Problem, batch: Batch, noise: Noise
                         "rms_stated_m": rms_s, "rms_fitted_m": rms_f, "wrong": bool(wrong)}
     if not wrong:
         return
-    res.warnings.append(
-        f"the sphere's radius looks wrong: the points fit a radius of {fitted * 1e3:.3f} mm "
-        f"(one-sigma {sd * 1e3:.3f} mm), not the stated {ref.radius * 1e3:.3f} mm, with an rms "
-        f"of {rms_f * 1e3:.4f} mm against {rms_s * 1e3:.4f} mm; a wrong radius moves the "
-        "sensor pose: check the reference's radius (or set radius_known: false)")
+    text = (f"the sphere's radius looks wrong: the points fit a radius of {fitted * 1e3:.3f} mm "
+            f"(one-sigma {sd * 1e3:.3f} mm), not the stated {ref.radius * 1e3:.3f} mm, with an "
+            f"rms of {rms_f * 1e3:.4f} mm against {rms_s * 1e3:.4f} mm; a wrong radius moves the "
+            "sensor pose: check the reference's radius (or set radius_known: false)")
+    if problem.sensor_kind == "point":
+        # one reading a pose: a few wild ones a free radius takes up look the same
+        res.warnings.append(text)
+    else:
+        # no result (exit 1): fitted to the stated radius the pose was 4-41 of its one-sigma
+        # off with 0.5-2.5 % (an outside audit), and the radius's error is in no one-sigma
+        res.failure = text + "; no result is given"
+

@@ -160,6 +160,8 @@ def judge(res: dict, tol: TolerancesConfig, sensor_kind: str,
     if res.get("clutter"):
         j.problems.append(res["clutter"])
     radius = res.get("radius_check") or {}
+    if res.get("failure") and not radius.get("wrong"):
+        j.problems.append(res["failure"])
     if radius.get("wrong"):
         j.problems.append(f"the sphere's radius looks wrong: the points fit "
                           f"{radius['fitted_m'] * 1e3:.3f} mm, not the stated "

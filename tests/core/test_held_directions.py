@@ -95,6 +95,9 @@ def test_a_wrong_sphere_radius_is_named(factor):
     res = solve(ds)
     named = [w for w in res.warnings if "radius looks wrong" in w]
     assert len(named) == 1
+    # no result on a radius the points reject (the pose was several one-sigma off)
+    assert res.exit_code == 1 and res.failure.startswith(named[0])
+    assert res.std_position_larger == [None] * 3
     assert abs(res.radius_check["fitted_m"] - true_r) < 0.01 * true_r
     assert res.radius_check["stated_m"] == pytest.approx(true_r * factor)
     assert res.radius_check["wrong"]
