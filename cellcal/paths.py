@@ -132,7 +132,13 @@ def check_run(kin, q_now, waypoints: Sequence[Waypoint], X: Pose, mount: str, re
             F, rate = _samples_linear(T_prev, wp.T_base_flange, samples)
             speed = rules.speed_m_s
         found = _check_path(F, rate, speed, X, mount, reference, rules)
-        if found and k == 0:
+        end = wp.T_base_flange.t
+        if found and k == 0 and (np.any(end < rules.workspace_min)
+                                 or np.any(end > rules.workspace_max)):
+            problems.append(f"{wp.name} itself is outside the workspace box (the flange at "
+                            f"{np.round(end * 1e3, 1).tolist()} mm; limits.workspace): widen "
+                            f"limits.workspace or choose another {wp.name}")
+        elif found and k == 0:
             problems.append(f"the first move, to {wp.name} from where the arm is now: "
                             + "; ".join(found) + ": jog the arm near home first")
         elif found:

@@ -1,7 +1,8 @@
 """The plan file: one JSON object, the header then the plan's body (``Plan.to_dict``).
 
 ``{"format": "cellcal-plan", "version": 2, "cell": NAME, "fingerprint": "sha256:...",
-"home": pose, "poses": [pose...], "predicted_std": {...}, "unobservable": [...], ...}``; a pose
+"purpose": "calibrate" | "verify", "home": pose, "poses": [pose...], "predicted_std": {...},
+"unobservable": [...], ...}`` (no ``purpose``: a calibration's); a pose
 is ``{"id", "flange": UR pose (m, rad), "q": joints (rad)}``. ``cellcal plan`` writes it,
 ``cellcal calibrate --plan FILE`` runs it, and every run keeps its plan beside its dataset
 (``DATASET.plan.json``) so that ``--resume`` visits the same poses. ``fingerprint`` is
@@ -23,19 +24,26 @@ FORMAT = "cellcal-plan"
 VERSION = 2
 
 
-def plan_document(plan: Plan, cell) -> dict:
-    """The file's object: header (format, version, cell name, fingerprint) and the plan."""
+PURPOSES = ("calibrate", "verify")
+
+
+def plan_document(plan: Plan, cell, purpose: str = "calibrate") -> dict:
+    """The file's object: header (format, version, cell name, fingerprint, purpose) and the
+    plan."""
     return {"format": FORMAT, "version": VERSION, "cell": cell.name,
-            "fingerprint": fingerprint(cell), **plan.to_dict()}
+            "fingerprint": fingerprint(cell), "purpose": purpose, **plan.to_dict()}
 
 
-def write_plan(path: str | Path, plan: Plan, cell) -> str:
-    """Write the plan file atomically (flushed and fsynced); returns its path."""
+def write_plan(path: str | Path, plan: Plan, cell, purpose: str = "calibrate") -> str:
+    """Write the plan file atomically (flushed and fsynced); returns its path. ``purpose``:
+    ``calibrate`` or ``verify`` (a verify's poses are chosen for detection, not estimation)."""
+    if purpose not in PURPOSES:
+        raise ValueError(f"purpose {purpose!r}: one of {PURPOSES}")
     path = str(path)
     tmp = path + ".tmp"
     try:
         with open(tmp, "w", encoding="utf-8") as f:
-            json.dump(plan_document(plan, cell), f, indent=1)
+            json.dump(plan_document(plan, cell, purpose), f, indent=1)
             f.write("\n")
             f.flush()
             os.fsync(f.fileno())
@@ -46,9 +54,10 @@ def write_plan(path: str | Path, plan: Plan, cell) -> str:
 
 
 def read_plan(path: str | Path, cell=None, missing: str = "no such file",
-              mismatch: str | None = None) -> Plan:
+              mismatch: str | None = None, purpose: str | None = "calibrate") -> Plan:
     """Read a plan file; with ``cell``, check it was made for this cell (``ConfigError``
-    naming the file and what differs, or saying ``mismatch``). ``missing`` is the message for
+    naming the file and what differs, or saying ``mismatch``), and with ``purpose`` that it
+    was made for that (a file without one is a calibration's). ``missing`` is the message for
     a file not there."""
     path = str(path)
     try:
@@ -64,6 +73,11 @@ def read_plan(path: str | Path, cell=None, missing: str = "no such file",
         raise ConfigError(path, "version", f"plan version {data.get('version')!r} is not "
                                            f"supported (this cellcal reads version {VERSION}): "
                                            "make the plan again with `cellcal plan`")
+    made_for = data.get("purpose", "calibrate")
+    if purpose is not None and made_for != purpose:
+        raise ConfigError(path, "purpose", f"this is a {made_for} plan, not a {purpose} one "
+                                           f"(its poses were chosen for a {made_for} run): "
+                                           f"start a new {purpose} run instead")
     if cell is not None and data.get("fingerprint") != fingerprint(cell):
         raise ConfigError(path, "fingerprint", mismatch or
                           f"this plan was made for the cell '{data.get('cell')}' with other "

@@ -133,7 +133,7 @@ def _run_plan(opts, ui, cell, dev, info, plan, ds_path: Path, out_dir: Path
         done = set()
         question = "Start the calibration run (the robot will move)?"
     try:
-        caps, waypoints = run.check_paths(cell, dev, plan, done)
+        caps, waypoints = run.check_paths(cell, dev, plan, done, opts.config)
     except CellcalError:
         if opts.resume:
             writer.close()

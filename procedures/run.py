@@ -71,8 +71,8 @@ def make_plan(cell: CellConfig, home: Optional[PlannedPose] = None,
     return plan
 
 
-def check_paths(cell: CellConfig, dev: Devices, plan: Plan, done: set = frozenset()
-                ) -> tuple[dict, tuple]:
+def check_paths(cell: CellConfig, dev: Devices, plan: Plan, done: set = frozenset(),
+                config: str = "the cell file") -> tuple[dict, tuple]:
     """Check every path the run will take (``cellcal.paths``: from where the arm is to home,
     then pose to pose) before anything moves; raises ``PlanError`` naming each move that leaves
     the workspace or comes too close to the reference. Returns the joint speed caps (pose id ->
@@ -87,7 +87,7 @@ def check_paths(cell: CellConfig, dev: Devices, plan: Plan, done: set = frozense
     q_now = dev.robot.read_state().q
     problems, caps = paths.check_cell_run(cell, q_now, waypoints)
     if problems:
-        raise PlanError("the run's paths break the cell's limits, nothing moved: "
+        raise PlanError(f"{config}: the run's paths break the cell's limits, nothing moved: "
                         + "; ".join(problems))
     return {p.id: c for p, c in zip(stops, caps) if c is not None}, tuple(waypoints)
 
@@ -97,7 +97,7 @@ def plan_path_for(dataset_path: str | Path) -> str:
 
 
 def load_run_plan(dataset_path: str | Path, cell: CellConfig) -> Plan:
-    """The plan kept beside a dataset (checked to belong to ``cell``)."""
+    """The plan kept beside a dataset (checked to belong to ``cell`` and to a calibration)."""
     return planfile.read_plan(plan_path_for(dataset_path), cell,
                               missing="no plan file beside the dataset: cannot resume (it is "
                                       "written when a run starts)",
@@ -105,10 +105,11 @@ def load_run_plan(dataset_path: str | Path, cell: CellConfig) -> Plan:
                                        "(its plan was made for other settings)")
 
 
-def start_dataset(cell: CellConfig, dev: Devices, info, ds_path: Path, plan: Plan
-                  ) -> DatasetWriter:
+def start_dataset(cell: CellConfig, dev: Devices, info, ds_path: Path, plan: Plan,
+                  purpose: str = "calibrate") -> DatasetWriter:
     """Create the run's folder and dataset (header from the cell, the robot's identity, the
-    simulated truth) and keep the plan beside it; returns the open writer."""
+    simulated truth) and keep the plan beside it (``purpose``: the run's, in the plan file);
+    returns the open writer."""
     Path(ds_path).parent.mkdir(parents=True, exist_ok=True)
     from cellcal.procedures.checks import identity  # noqa: PLC0415
 
@@ -118,7 +119,7 @@ def start_dataset(cell: CellConfig, dev: Devices, info, ds_path: Path, plan: Pla
     header = dataset_header(cell, sensor_name=dev.sensor.name, robot=robot, truth=dev.truth())
     header.sensor.update(sensor_id)
     writer = DatasetWriter.create(ds_path, header)
-    planfile.write_plan(plan_path_for(ds_path), plan, cell)
+    planfile.write_plan(plan_path_for(ds_path), plan, cell, purpose)
     return writer
 
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Optional
 
-from cellcal.errors import CellcalError
+from cellcal.errors import CellcalError, ConfigError
 from cellcal.planning import resolve_home
 from cellcal.procedures import run
 from cellcal.procedures.drivers_factory import open_sim
@@ -23,7 +23,7 @@ def simulate(cell, out: str | Path, seed: Optional[int] = None, ui=None) -> tupl
     (the plan kept beside it). Returns ``(samples, points)`` written."""
     out = Path(out)
     if out.exists():
-        raise CellcalError(f"{out}: already exists; choose another --out or remove it")
+        raise ConfigError(str(out), None, "already exists: choose another --out or remove it")
     plan = run.make_plan(cell, resolve_home(cell))
     dev = open_sim(cell, seed=seed)
     try:

@@ -124,11 +124,11 @@ def verify(config: str, ui: Ui, dry_run: bool = False, out_dir: Optional[str] = 
         stored = cell.tool.calibrated.time if cell.tool.calibrated else "nowhere (tool.initial)"
         ui.print(plan_table(plan, cell, f"Verify plan for {cell.name}: {len(plan.poses)} poses "
                                         f"with the tool frame stored {stored}"))
-        caps, waypoints = run.check_paths(cell, dev, plan)
+        caps, waypoints = run.check_paths(cell, dev, plan, config=config)
         ui.print(retry.REPLACEMENT_RULE)
         if not ui.confirm("Start the verify run (the robot will move)?"):
             raise Aborted("plan declined: nothing moved")
-        writer = run.start_dataset(cell, dev, info, ds_path, plan)
+        writer = run.start_dataset(cell, dev, info, ds_path, plan, purpose="verify")
         notes: dict = {}
         skipped: list = []
         try:

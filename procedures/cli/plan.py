@@ -82,7 +82,8 @@ def summary(p, cell_name: str, targets: tuple[float, float], *, margin: float = 
     from cellcal.formatting import deg, mm  # noqa: PLC0415
     from cellcal.planning import CHECKS  # noqa: PLC0415
 
-    how = ("the fewest meeting the target" if p.criterion == "D"
+    how = (("the fewest meeting the target" if p.target_met else
+            "the target not met with the poses allowed") if p.criterion == "D"
            else f"{p.criterion}-optimal greedy")
     lines = [f"plan for {cell_name}: {len(p.poses)} poses chosen ({how}) from "
              f"{p.accepted} checked of {p.candidates} candidates"]

@@ -209,6 +209,36 @@ def test_wrong_config_field_gives_one_line_and_no_run(tmp_path, capsys):
     assert not (tmp_path / "r").exists()
 
 
+@pytest.mark.parametrize("change,field,unit", [
+    ({"tool": {"initial": [0.0, 60.0, 85.0, 10.0, 0.0, 0.0]}}, "tool.initial", "millimetres"),
+    ({"tool": {"initial": [0.0, 0.06, 0.085, 10.0, 0.0, 0.0]}}, "tool.initial", "degrees"),
+    ({"home": {"q": [0.0, -90.0, 90.0, -90.0, -90.0, 0.0]}}, "home.q", "degrees"),
+    ({"reference": {"offset": 200.0}}, "reference.offset", "millimetres"),
+    ({"sensor": {"range_m": [120.0, 350.0]}}, "sensor.range_m", "millimetres"),
+])
+def test_a_value_in_another_unit_is_named_with_the_unit(tmp_path, capsys, change, field, unit):
+    """A TCP in mm, home joints in degrees, a plane offset or a range in mm: each was "home
+    pose cannot see the reference: 0 of 30 rays ..." naming neither file nor field (an outside
+    audit); now one line names both and the likely unit."""
+    cell = make_cell(tmp_path, change)
+    rc = main(["calibrate", "--config", str(cell), "--yes", "--dry-run",
+               "--out", str(tmp_path / "r")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and f"field '{field}'" in err and f"{unit} given?" in err, err
+    assert str(cell.name) in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "r").exists()
+
+
+def test_a_home_outside_the_workspace_is_said_so(tmp_path, capsys):
+    """Advice to jog the arm near home cannot help when home itself is outside the box."""
+    cell = make_cell(tmp_path, {"limits": {"workspace": {"max": [-0.15, 0.25, 0.45]}}})
+    rc = main(["calibrate", "--config", str(cell), "--yes", "--dry-run",
+               "--out", str(tmp_path / "r")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and "home itself is outside the workspace box" in err, err
+    assert "limits.workspace" in err and str(cell.name) in err and "jog" not in err
+
+
 def test_home_that_sees_nothing_stops_with_a_message(tmp_path):
     # the truth plane far below the sensor's range: nothing seen at home
     cell = make_cell(tmp_path, {"simulation": {"reference": {"offset": -0.3}}})
@@ -407,3 +437,18 @@ def test_verify_dry_run_works_on_every_example_cell(tmp_path, capsys, name):
     obj = json.loads(capsys.readouterr().out.strip())
     assert rc in (0, 1) and rc == (0 if obj["pass"] else 1)     # it ran and judged
     assert obj["rms"] > 0 and (tmp_path / "v" / "verify-report.html").exists()
+
+
+def test_calibrate_does_not_resume_a_verify(tmp_path, capsys):
+    """A verify cut short, resumed as a calibration: it moved the robot through the rest of the
+    verify plan and solved those poses as a calibration (an outside audit). The plan beside the
+    dataset says what it was made for, and the resume is refused before anything moves."""
+    cell = make_cell(tmp_path)
+    main(["verify", "--config", str(cell), "--dry-run", "--yes", "--out", str(tmp_path / "v")])
+    plan = json.loads((tmp_path / "v" / "verify.jsonl.plan.json").read_text())
+    assert plan["purpose"] == "verify"
+    capsys.readouterr()
+    rc = main(["calibrate", "--config", str(cell), "--dry-run", "--yes",
+               "--resume", str(tmp_path / "v" / "verify.jsonl")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "this is a verify plan, not a calibrate one" in err, err

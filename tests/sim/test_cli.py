@@ -98,7 +98,7 @@ def test_simulate_refuses_to_overwrite(cells_dir, tmp_path, capsys):
     out.write_text("keep me\n")
     rc = main(["simulate", "--config", str(cells_dir / "point-sphere.yaml"), "--out", str(out)])
     err = capsys.readouterr().err
-    assert rc == 1 and "already exists" in err and out.read_text() == "keep me\n"
+    assert rc == 2 and "already exists" in err and out.read_text() == "keep me\n"
 
 
 @pytest.mark.slow
