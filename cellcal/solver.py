@@ -22,7 +22,7 @@ from cellcal.candidates import (Candidate, ambiguity, hold_pure_rotations, inlie
                                  score_all)
 from cellcal.dataset import Dataset, Sample
 from cellcal.diagnostics import finish_diagnostics, implausible_noise
-from cellcal.far_poses import far_poses
+from cellcal.pose_screen import far_poses, repeated_poses, unit_slip
 from cellcal.errors import SolveError
 from cellcal.local_fit import LocalFit, converged_or_start, local_fit, reestimate
 from cellcal.model import Batch, Problem, State, residuals
@@ -187,16 +187,21 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
     prior = noise or stated or NoiseModel()
     estimate = not fixed
     shapes = None
+    slip = unit_slip(dataset)
+    if slip:
+        raise SolveError(f"{dataset.path}: {slip}")
+    repeats = repeated_poses(dataset.samples)    # a pose recorded twice counts once
     samples = _in_a_fixed_order(dataset.samples)
     if segment_poses and problem.sensor_kind != "point":
         samples, shapes = _segmented(samples, problem, header.reference,
                                      prior.sensor_m if (stated or fixed) else None)
     # (the shapes' points: clutter does not make a pose far, nor hide one)
     far = far_poses(samples, header.mount, header.initial)
-    samples = [replace(s, points=np.zeros((0, 3))) if i in far else s
+    samples = [replace(s, points=np.zeros((0, 3))) if i in far or i in repeats else s
                for i, s in enumerate(samples)]
     batch = Batch.from_samples(header.mount, samples).for_reference(header.reference)
-    n_total = n_measured * batch.per_point           # residuals of every measured point
+    n_repeated = sum(len(dataset.samples[i].points) for i in repeats)
+    n_total = (n_measured - n_repeated) * batch.per_point   # every measured point's residuals
     skipped = [s for s in (shapes or []) if not s.found]
     if batch.n_points == 0 or len(batch.A_R) == 0:
         raise ClutterError(f"{dataset.path}: mostly clutter: no pose shows the expected "
@@ -302,6 +307,13 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
         _check_radius(res, problem, sub, anchor.noise)
     finish_diagnostics(res, problem, batch, n_total, shapes, dataset,
                        CLUTTER_LIMITS[problem.sensor_kind])
+    if repeats:
+        res.skipped_poses += [{"id": dataset.samples[i].id, "reason": "the same flange pose and "
+                               f"points as pose {dataset.samples[j].id}"}
+                              for i, j in repeats.items()]
+        res.warnings.append(f"{len(repeats)} pose(s) repeat an earlier one number for number (a "
+                            "run recorded twice?), counted once: "
+                            + ", ".join(str(dataset.samples[i].id) for i in repeats))
     if far:
         ids = [dataset.samples[i].id for i in far]
         res.skipped_poses += [{"id": dataset.samples[i].id, "reason": f"its points lie {d:.1f} m "

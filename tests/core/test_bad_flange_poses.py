@@ -78,3 +78,35 @@ def test_an_eight_pose_point_sensor_on_a_plane_gives_a_result_not_a_traceback():
     res = solve(read_dataset(DATA / "point-plane-8-poses.jsonl"))
     assert res.exit_code in (0, 3)
     assert res.noise is not None and np.isfinite(res.noise.sensor_m)
+
+
+def test_a_run_recorded_twice_counts_once():
+    """Every line twice (a run appended twice) shrank every one-sigma by 1/sqrt(2) without a
+    word (an outside audit): the repeats are named and counted once."""
+    from dataclasses import replace
+    ds = make_dataset(kind="stripe", reference="plane", n_poses=15, n_points=60, seed=4)
+    once = solve(ds)
+    ds.samples = ds.samples + [replace(s) for s in ds.samples]
+    twice = solve(ds)
+    assert twice.std_position_larger == pytest.approx(once.std_position_larger, rel=1e-6)
+    assert len(twice.skipped_poses) == 15
+    assert any("15 pose(s) repeat an earlier one" in w for w in twice.warnings)
+    assert twice.rejected_share == pytest.approx(once.rejected_share)
+
+
+@pytest.mark.parametrize("slip,words", [("points", "the points lie a median"),
+                                        ("radius", "the reference sphere's radius is")])
+def test_a_dataset_in_millimetres_is_said_to_be(slip, words):
+    """Points in mm were "mostly clutter: no pose shows the expected circle", a radius in mm
+    the same: the message now names the unit."""
+    from cellcal.errors import SolveError
+    from cellcal.references import Sphere
+    ds = make_dataset(kind="stripe", reference="sphere", seed=5)
+    if slip == "points":
+        for s in ds.samples:
+            s.points = s.points * 1000.0
+    else:
+        ref = ds.header.reference
+        ds.header.reference = Sphere(ref.center, ref.radius * 1000.0, True)
+    with pytest.raises(SolveError, match=words + ".*millimetres given"):
+        solve(ds)

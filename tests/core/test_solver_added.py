@@ -290,6 +290,13 @@ def test_all_poses_alike_is_said_and_no_pose_is_printed(capsys, tmp_path):
     res = solve(ds)
     assert res.exit_code == 3 and not res.ambiguous
     assert all(v is None for v in res.std_position_larger + res.std_orientation_larger)
+    # (one reading repeated number for number: counted once, and said so)
+    assert any("19 pose(s) repeat an earlier one" in w for w in res.warnings)
+    rng = np.random.default_rng(3)             # the same pose measured again: not repeated
+    ds.samples = [type(first)(first.flange, first.points + rng.normal(0, 1e-5, first.points.shape),
+                              id=i) for i in range(20)]
+    res = solve(ds)
+    assert res.exit_code == 3 and not res.ambiguous
     assert any("all 20 poses with points are the same flange pose" in w for w in res.warnings)
     assert any("determine none of the sensor pose's six components" in w for w in res.warnings)
     p = tmp_path / "same.jsonl"
