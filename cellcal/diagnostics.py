@@ -228,26 +228,30 @@ def _disagreement(res) -> None:
                             "some component: the noise model may be pessimistic")
 
 
-ROBOT_LIMIT_M = 0.005               # a per-pose robot error beyond these (a UR repeats to
-ROBOT_LIMIT_RAD = np.radians(2.0)   # 0.03-0.1 mm) says the flange poses do not fit the points,
-SENSOR_LIMIT_M = 0.005              # as a sensor noise beyond this does (1 um to 1 mm is real)
+ROBOT_LIMIT_M = 0.002               # a per-pose robot error beyond these (a UR repeats to
+ROBOT_LIMIT_RAD = np.radians(1.0)   # 0.03-0.1 mm) says the flange poses do not fit the points,
+SENSOR_LIMIT_M = {"stripe": 0.001,  # as a sensor noise beyond these does (a profiler's is
+                  "cloud": 0.005,   # 1-50 um, a camera's up to a few mm at a metre, a
+                  "point": 0.005}   # distance sensor's up to 1-3 mm by time of flight)
 
 
-def implausible_noise(noise, robot_seen: bool = True) -> str:
-    """The failure when the per-pose model's estimated noise (``noise``, m and rad) is beyond
-    any arm's or sensor's: the flange poses and the points do not belong together; else "".
-    ``robot_seen``: the robot part is estimated (not with one reading a pose, which cannot
-    tell it from the sensor's: there it is a floor, not a reading)."""
+def implausible_noise(noise, sensor_kind: str) -> str:
+    """The failure when an estimated noise (``noise``, m and rad) is beyond any arm's or
+    sensor's: the flange poses and the points do not belong together; else "". A point
+    sensor's robot part is not judged: one reading a pose cannot tell it from the sensor's
+    (there it is a floor, not a reading)."""
     if noise is None:
         return ""
-    robot = robot_seen and (noise.robot_position_m > ROBOT_LIMIT_M
-                            or noise.robot_orientation_rad > ROBOT_LIMIT_RAD)
-    if not robot and noise.sensor_m <= SENSOR_LIMIT_M:
+    robot = sensor_kind != "point" and (noise.robot_position_m > ROBOT_LIMIT_M
+                                        or noise.robot_orientation_rad > ROBOT_LIMIT_RAD)
+    if not robot and noise.sensor_m <= SENSOR_LIMIT_M[sensor_kind]:
         return ""
     need = (f"a robot error of {noise.robot_position_m * 1e3:.2f} mm / "
-            f"{np.degrees(noise.robot_orientation_rad):.2f} deg per pose" if robot else
-            f"a sensor noise of {noise.sensor_m * 1e3:.2f} mm per point")
-    return (f"the flange poses do not fit the points: the residuals need {need}, where an arm "
-            "repeats to about 0.03-0.1 mm: check the flange poses (metres, a rotation vector "
-            "in radians), that each pose's points are its own (a recorder one line off), the "
-            "points' units (metres) and the reference's size; no result is given")
+            f"{np.degrees(noise.robot_orientation_rad):.2f} deg per pose, where an arm repeats "
+            "to about 0.03-0.1 mm" if robot else
+            f"a sensor noise of {noise.sensor_m * 1e3:.2f} mm per point, more than any "
+            f"{sensor_kind} sensor's ({SENSOR_LIMIT_M[sensor_kind] * 1e3:g} mm)")
+    return (f"the flange poses do not fit the points: the residuals need {need}: check the "
+            "flange poses (metres, a rotation vector in radians), that each pose's points are "
+            "its own (a recorder one line off), the points' units (metres) and the "
+            "reference's size; no result is given")

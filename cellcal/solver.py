@@ -286,8 +286,9 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
                 dof = estimate_degrees_of_freedom(problem, sub, fits["model"])
     res = refine_and_judge(problem, batch, sub, dataset, fits, weights, empirical, check,
                            used_global, state0)
-    if "model" in fits:                 # the noise the per-pose model had to estimate
-        res.failure = implausible_noise(res.model_noise, problem.sensor_kind != "point")
+    if not fixed:                       # the noise the fits estimated: the model's, the chosen
+        res.failure = next((f for f in (implausible_noise(n, problem.sensor_kind)
+                                        for n in (res.model_noise, res.noise)) if f), "")
     res.noise_dof = dof
     if exact:
         res.warnings.append("the header's noise says the sensor is exact (noise.sensor: 0), "
