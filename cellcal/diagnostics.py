@@ -207,6 +207,9 @@ def _undetermined(res, batch: Batch) -> None:
                             "result")
 
 
+JACKKNIFE_POSES = 6       # fewer poses: the jackknife's disagreement names no robot error
+
+
 def _disagreement(res) -> None:
     model = [v for v in res.std_position + res.std_orientation]
     emp = [v for v in res.std_position_empirical + res.std_orientation_empirical]
@@ -214,7 +217,12 @@ def _disagreement(res) -> None:
     if not ratios:
         return
     hi = max(ratios)
-    if hi > 2.0:
+    n_poses = len(res.residuals_per_pose)
+    if hi > 2.0 and n_poses < JACKKNIFE_POSES:
+        res.warnings.append(
+            f"with {n_poses} poses the leave-one-pose-out one-sigma (up to {hi:.1f} times the "
+            "model's) says little about the robot; tolerances are judged on the larger figure")
+    elif hi > 2.0:
         rn = res.model_noise or res.noise
         size = (f" of about {rn.robot_position_m * 1e3:.2f} mm / "
                 f"{np.degrees(rn.robot_orientation_rad):.3f} deg per pose (the per-pose model's "

@@ -61,8 +61,9 @@ def pendant_text(T: Pose) -> str:
             "(rotation vector, pendant unit set to degrees)")
 
 
-def pose_table(title: str, pose: Pose):
-    """A pose in the conventions users meet: UR, UR pendant, KUKA ABC, RPY, ABB quaternion."""
+def pose_table(title: str, pose: Pose, mount: str = "flange"):
+    """A pose in the conventions users meet: UR, UR pendant (the TCP menu for a tool, the
+    features menu for a sensor standing in the cell), KUKA ABC, RPY, ABB quaternion."""
     from rich.table import Table  # noqa: PLC0415
 
     t = Table(title=title, show_header=True, header_style="bold")
@@ -70,7 +71,9 @@ def pose_table(title: str, pose: Pose):
     t.add_column("value")
     ur = pose.as_ur()
     t.add_row("UR pose (m, rad)", "[" + ", ".join(f"{v:.6f}" for v in ur) + "]")
-    t.add_row(f"UR pendant ({UR_TCP_MENU})", pendant_text(pose))
+    menu = UR_TCP_MENU if frames.sensor_is_tool(mount) else \
+        f"{UR_FEATURE_MENU}, plane/point in base"
+    t.add_row(f"UR pendant ({menu})", pendant_text(pose))
     k = pose.as_kuka()
     t.add_row("KUKA X Y Z (mm) A B C (°)", " ".join(f"{v:.3f}" for v in k[:3]) + " | "
               + " ".join(f"{v:.4f}" for v in k[3:]))
@@ -142,7 +145,7 @@ def print_result(result, mount: str, console=None) -> None:
         _print_reference_and_fit(result, console)
         return
     console.print(pose_table(f"Sensor pose {frames.tool_frame_name(mount)}",
-                             result.sensor_pose))
+                             result.sensor_pose, mount))
     if result.method == "roebrock2006":
         console.print("One-sigma uncertainty: none (the seed paper's method does not estimate "
                       "it; use the default method for figures you can trust)")

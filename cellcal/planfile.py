@@ -78,6 +78,10 @@ def read_plan(path: str | Path, cell=None, missing: str = "no such file",
         raise ConfigError(path, "purpose", f"this is a {made_for} plan, not a {purpose} one "
                                            f"(its poses were chosen for a {made_for} run): "
                                            f"start a new {purpose} run instead")
+    if cell is not None and not data.get("fingerprint"):
+        raise ConfigError(path, "fingerprint", "missing: this plan says nothing of the cell it "
+                                               "was made for: make the plan again with "
+                                               "`cellcal plan`")
     if cell is not None and data.get("fingerprint") != fingerprint(cell):
         raise ConfigError(path, "fingerprint", mismatch or
                           f"this plan was made for the cell '{data.get('cell')}' with other "

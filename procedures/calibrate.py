@@ -76,6 +76,9 @@ def calibrate(opts: CalibrateOptions, ui: Ui, devices: Optional[Devices] = None
     if opts.resume:
         ds_path = Path(opts.resume)
         out_dir = ds_path.parent
+        if opts.out_dir and Path(opts.out_dir).resolve() != out_dir.resolve():
+            raise ConfigError(opts.resume, None, "--resume goes on in the dataset's own folder "
+                                                 f"({out_dir}): leave out --out")
         plan = run.load_run_plan(ds_path, cell)
     else:
         out_dir = Path(opts.out_dir) if opts.out_dir else run.default_out_dir(cell, "calibrate")
@@ -111,6 +114,8 @@ def _run_plan(opts, ui, cell, dev, info, plan, ds_path: Path, out_dir: Path
     ui.print(plan_table(plan, cell, f"Calibration plan for {cell.name}"))
     if opts.resume:
         writer, old = DatasetWriter.resume(ds_path)
+        for w in old.warnings:          # a line cut off mid-write is dropped: said so
+            ui.print(f"[yellow]{ds_path}: {w}[/yellow]")
         if old.header.mount != cell.mount or old.header.sensor.get("kind") != cell.sensor.kind:
             writer.close()
             raise ConfigError(str(ds_path), "mount",

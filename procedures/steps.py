@@ -158,7 +158,9 @@ def visit_home(home: PlannedPose, timeout_s: float, what: str,
     m = yield Measure(timeout_s=timeout_s)
     if len(m.points) == 0:
         raise PlanError(f"at the home pose the sensor sees no point of the reference: check "
-                        f"{what} (home), the reference position and the sensor's range")
+                        f"{what} (home), the reference position and the sensor's range, and "
+                        "whether the sensor itself has moved (knocked or swapped: then "
+                        "recalibrate)")
     return m
 
 
