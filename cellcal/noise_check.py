@@ -132,7 +132,7 @@ def check_stated(problem: Problem, batch: Batch, fit: LocalFit, model: LocalFit)
     if split is None or z["sensor"] is None or z["robot_position"] is None:
         # one common scale where the sensor and the robot's position cannot be told apart (one
         # point a pose): the parts are not judged one by one
-        z, ratio = {"scale": _skew_free_z(r2, dof)}, {"scale": r2}
+        z, ratio = {"scale": _scale_z(r2, dof)}, {"scale": r2}
     lo, hi = NOISE_FACTOR ** -2, NOISE_FACTOR ** 2
     disagree = [name for name, v in z.items() if v is not None and abs(v) > NOISE_Z
                 and (ratio[name] > hi if v > 0 else ratio[name] < lo)]
@@ -160,6 +160,37 @@ def _skew_free_z(ratio: float, dof: float) -> float | None:
     if ratio < 1.0 or dof < MIN_TAIL_DOF:
         return float((ratio - 1.0) * np.sqrt(dof / 2.0))
     return max(_upper_normal_quantile(_chi2_sf(dof * ratio, dof)), 0.0)
+
+
+def _scale_z(ratio: float, dof: float) -> float | None:
+    """The common scale's ``ratio`` (a sum of squares over its expectation, never below 0) as
+    a standard normal deviate, from its chi-square tail on either side: below 1 the plain form
+    can never pass ``NOISE_Z`` on fewer than ``2 NOISE_Z^2`` (24.5) degrees of freedom, and a
+    point sensor's statement 10-30 times too large was never called pessimistic (its one-sigma
+    3-30 times too large; an outside audit)."""
+    if not (np.isfinite(ratio) and np.isfinite(dof)) or dof < MIN_TAIL_DOF or ratio >= 1.0:
+        return _skew_free_z(ratio, dof)
+    return -max(_upper_normal_quantile(_chi2_cdf(dof * max(ratio, 0.0), dof)), 0.0)
+
+
+def _chi2_cdf(x: float, k: float) -> float:
+    """``P(chi2_k <= x)``, by the series of the lower incomplete gamma where it converges
+    fast (accurate in the far lower tail), else ``1 - _chi2_sf``."""
+    a, y = 0.5 * k, 0.5 * x
+    if y <= 0.0:
+        return 0.0
+    if y >= a + 1.0:
+        return 1.0 - _chi2_sf(x, k)
+    front = math.exp(-y + a * math.log(y) - math.lgamma(a))
+    term = total = 1.0 / a
+    n = a
+    for _ in range(1000):
+        n += 1.0
+        term *= y / n
+        total += term
+        if abs(term) < abs(total) * 1e-15:
+            break
+    return min(max(front * total, 0.0), 1.0)
 
 
 def _chi2_sf(x: float, k: float) -> float:

@@ -178,3 +178,20 @@ def test_a_statement_the_residuals_are_smaller_than_is_not_raised():
     res = solve(ds)
     assert res.noise_check["agrees"] is True
     assert res.noise_check["one_sigma_noise"] == TRUE.to_dict()
+
+
+@pytest.mark.parametrize("factor", [10.0, 30.0])
+def test_a_point_sensors_pessimistic_statement_is_rejected(factor):
+    """One point a pose: the common scale below its statement was judged in the plain form,
+    which cannot pass 3.5 standard errors on fewer than 24.5 degrees of freedom, so a stated
+    noise 10-30 times too large always "agreed" and its one-sigma came out 3-30 times too large
+    (an outside audit). Judged on its chi-square lower tail it is rejected, and the one-sigma
+    is about the true statement's."""
+    ds = make_dataset(kind="point", reference="sphere", n_points=1, n_poses=30, seed=8)
+    truth = solve(ds)
+    ds.header.noise = {k: v * factor for k, v in ds.header.noise.items()}
+    res = solve(ds)
+    assert res.noise_check["agrees"] is False and "scale" in res.noise_check["disagree"]
+    assert res.noise_check["z"]["scale"] < -3.5
+    for a, b in zip(res.std_position_larger, truth.std_position_larger):
+        assert b is not None and a is not None and 0.5 < a / b < 2.0
