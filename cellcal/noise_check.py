@@ -181,6 +181,11 @@ def _chi2_cdf(x: float, k: float) -> float:
         return 0.0
     if y >= a + 1.0:
         return 1.0 - _chi2_sf(x, k)
+    return min(max(_lower_gamma_series(a, y), 0.0), 1.0)
+
+
+def _lower_gamma_series(a: float, y: float) -> float:
+    """The regularised lower incomplete gamma ``P(a, y)`` by its series (``y < a + 1``)."""
     front = math.exp(-y + a * math.log(y) - math.lgamma(a))
     term = total = 1.0 / a
     n = a
@@ -190,7 +195,7 @@ def _chi2_cdf(x: float, k: float) -> float:
         total += term
         if abs(term) < abs(total) * 1e-15:
             break
-    return min(max(front * total, 0.0), 1.0)
+    return front * total
 
 
 def _chi2_sf(x: float, k: float) -> float:
@@ -199,17 +204,9 @@ def _chi2_sf(x: float, k: float) -> float:
     a, y = 0.5 * k, 0.5 * x
     if y <= 0.0:
         return 1.0
-    front = math.exp(-y + a * math.log(y) - math.lgamma(a))
     if y < a + 1.0:
-        term = total = 1.0 / a
-        n = a
-        for _ in range(1000):
-            n += 1.0
-            term *= y / n
-            total += term
-            if abs(term) < abs(total) * 1e-15:
-                break
-        return min(max(1.0 - front * total, 0.0), 1.0)
+        return min(max(1.0 - _lower_gamma_series(a, y), 0.0), 1.0)
+    front = math.exp(-y + a * math.log(y) - math.lgamma(a))
     tiny = 1e-300
     b = y + 1.0 - a
     c, d = 1.0 / tiny, 1.0 / b
