@@ -12,12 +12,12 @@ import math
 from pathlib import Path
 from typing import Callable, Literal, Optional, Union, get_args, get_origin
 
-import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from cellcal.errors import ConfigError
 from cellcal.references import Reference, ReferenceFieldError, parse_reference
+from cellcal.units_check import units_plausible
 
 PoseList = list[float]
 
@@ -356,60 +356,8 @@ def load_cell(path: str | Path) -> CellConfig:
     if cell.robot.driver == "ur" and not cell.robot.host:
         raise ConfigError(str(path), "robot.host", "missing: a real robot (driver: ur) needs "
                                                    "the controller's address")
-    _units_plausible(cell, str(path))
+    units_plausible(cell, str(path))
     for check in CELL_CHECKS:
         check(cell, str(path))
     return cell
 
-
-TOOL_REACH_M = {"flange": 1.0, "cell": 10.0}   # a sensor pose farther than this from its parent
-CELL_REACH_M = 5.0        # a reference, home flange pose or range beyond this: another unit
-RADIUS_MAX_M = 1.0        # no reference sphere is larger
-TWO_PI = 2.0 * math.pi + 1e-9
-
-
-def _units_plausible(cell: CellConfig, path: str) -> None:
-    """Values a cell in metres and radians cannot have (a TCP 60 mm given as 60, home joints
-    in degrees, a radius of 25 m): a ``ConfigError`` naming the field and the likely unit."""
-    def pose(fld: str, v, reach: float) -> None:
-        t, w = np.asarray(v[:3], dtype=float), np.asarray(v[3:], dtype=float)
-        if np.linalg.norm(t) > reach:
-            raise ConfigError(path, fld, f"a position {np.linalg.norm(t):g} m from its frame's "
-                                         f"origin (more than {reach:g} m): metres expected "
-                                         "(millimetres given?)")
-        if np.linalg.norm(w) > TWO_PI:
-            raise ConfigError(path, fld, f"a rotation vector {np.linalg.norm(w):g} long: rx, ry, "
-                                         "rz are a rotation vector in radians, at most 2 pi long "
-                                         "(degrees given?)")
-
-    reach = TOOL_REACH_M[cell.mount]
-    pose("tool.initial", cell.tool.initial, reach)
-    if cell.tool.calibrated is not None:
-        pose("tool.calibrated.pose", cell.tool.calibrated.pose, reach)
-    if cell.home.q is not None:
-        k = int(np.argmax(np.abs(cell.home.q)))
-        if abs(cell.home.q[k]) > TWO_PI:
-            raise ConfigError(path, "home.q", f"joint {k + 1} at {cell.home.q[k]:g} rad, beyond a "
-                                              "UR's +-2 pi (+-360 deg): radians expected "
-                                              "(degrees given?)")
-    if cell.home.flange is not None:
-        pose("home.flange", cell.home.flange, CELL_REACH_M)
-    for fld, ref in (("reference", cell.reference),
-                     ("tool.calibrated.reference",
-                      cell.tool.calibrated.reference if cell.tool.calibrated else None)):
-        r = None if ref is None else ref.to_reference()
-        where = None if r is None else (abs(r.offset) if r.kind == "plane"
-                                        else float(np.linalg.norm(r.center)))
-        if where is not None and where > CELL_REACH_M:
-            part = ".offset" if r.kind == "plane" else ".center"
-            raise ConfigError(path, fld + part, f"{where:g} m from the origin (more than "
-                                         f"{CELL_REACH_M:g} m): metres expected (millimetres "
-                                         "given?)")
-        if r is not None and r.kind == "sphere" and r.radius > RADIUS_MAX_M:
-            raise ConfigError(path, f"{fld}.radius", f"{r.radius:g} m (no reference sphere is "
-                                                     f"larger than {RADIUS_MAX_M:g} m): metres "
-                                                     "expected (millimetres given?)")
-    if cell.sensor.range_m[1] > CELL_REACH_M:
-        raise ConfigError(path, "sensor.range_m", f"up to {cell.sensor.range_m[1]:g} m (more "
-                                                  f"than {CELL_REACH_M:g} m): metres expected "
-                                                  "(millimetres given?)")

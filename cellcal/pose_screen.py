@@ -76,3 +76,22 @@ def repeated_poses(samples: list[Sample]) -> dict[int, int]:
         else:
             seen[key] = i
     return out
+
+
+def report_screened(res, dataset, repeats: dict[int, int], far: dict[int, float]) -> None:
+    """The poses left out before the fit, in ``res.skipped_poses`` (with the reason) and in
+    one warning each kind (``repeats``: ``repeated_poses``; ``far``: ``far_poses``)."""
+    ids = [s.id for s in dataset.samples]
+    if repeats:
+        res.skipped_poses += [{"id": ids[i], "reason": f"the same flange pose and points as "
+                               f"pose {ids[j]}"} for i, j in repeats.items()]
+        res.warnings.append(f"{len(repeats)} pose(s) repeat an earlier one number for number (a "
+                            "run recorded twice?), counted once: "
+                            + ", ".join(str(ids[i]) for i in repeats))
+    if far:
+        res.skipped_poses += [{"id": ids[i], "reason": f"its points lie {d:.1f} m from the "
+                               "other poses'"} for i, d in far.items()]
+        res.warnings.append(f"{len(far)} pose(s) left out, their points lie far from every other "
+                            f"pose's ({', '.join(f'{d:.1f} m' for d in far.values())}: a flange "
+                            "pose or points in other units?): "
+                            + ", ".join(str(ids[i]) for i in far))

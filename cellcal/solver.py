@@ -22,7 +22,7 @@ from cellcal.candidates import (Candidate, ambiguity, hold_pure_rotations, inlie
                                  score_all)
 from cellcal.dataset import Dataset, Sample
 from cellcal.diagnostics import finish_diagnostics, implausible_noise
-from cellcal.pose_screen import far_poses, repeated_poses, unit_slip
+from cellcal.pose_screen import far_poses, repeated_poses, report_screened, unit_slip
 from cellcal.errors import SolveError
 from cellcal.local_fit import LocalFit, converged_or_start, local_fit, reestimate
 from cellcal.model import Batch, Problem, State, residuals
@@ -308,20 +308,7 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
         _check_radius(res, problem, sub, anchor.noise)
     finish_diagnostics(res, problem, batch, n_total, shapes, dataset,
                        CLUTTER_LIMITS[problem.sensor_kind])
-    if repeats:
-        res.skipped_poses += [{"id": dataset.samples[i].id, "reason": "the same flange pose and "
-                               f"points as pose {dataset.samples[j].id}"}
-                              for i, j in repeats.items()]
-        res.warnings.append(f"{len(repeats)} pose(s) repeat an earlier one number for number (a "
-                            "run recorded twice?), counted once: "
-                            + ", ".join(str(dataset.samples[i].id) for i in repeats))
-    if far:
-        ids = [dataset.samples[i].id for i in far]
-        res.skipped_poses += [{"id": dataset.samples[i].id, "reason": f"its points lie {d:.1f} m "
-                               "from the other poses'"} for i, d in far.items()]
-        res.warnings.append(f"{len(far)} pose(s) left out, their points lie far from every other "
-                            f"pose's ({', '.join(f'{far[i]:.1f} m' for i in far)}: a flange pose "
-                            f"or points in other units?): {', '.join(map(str, ids))}")
+    report_screened(res, dataset, repeats, far)
     if res.determines_nothing:          # (mostly clutter and a failure leave no one-sigma)
         res.sensor_pose, res.reference = state0.X, state0.reference
     if res.clutter or res.failure:      # a fit to clutter has no rival worth naming
