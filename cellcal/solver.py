@@ -195,11 +195,14 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
     if segment_poses and problem.sensor_kind != "point":
         samples, shapes = _segmented(samples, problem, header.reference,
                                      prior.sensor_m if (stated or fixed) else None)
-    # (the shapes' points: clutter does not make a pose far, nor hide one)
-    far = far_poses(samples, header.mount, header.initial)
-    samples = [replace(s, points=np.zeros((0, 3))) if i in far or i in repeats else s
+    samples = [replace(s, points=np.zeros((0, 3))) if i in repeats else s
                for i, s in enumerate(samples)]
     batch = Batch.from_samples(header.mount, samples).for_reference(header.reference)
+    # (on the shapes' points: clutter does not make a pose far, nor hide one)
+    far_rows = far_poses(batch, header.initial)
+    far = {int(batch.pose_index[r]): d for r, d in far_rows.items()}
+    if far_rows:
+        batch = batch.subset(np.array([r for r in range(len(batch.A_R)) if r not in far_rows]))
     n_repeated = sum(len(dataset.samples[i].points) for i in repeats)
     n_total = (n_measured - n_repeated) * batch.per_point   # every measured point's residuals
     skipped = [s for s in (shapes or []) if not s.found]
