@@ -22,13 +22,13 @@ from cellcal.candidates import (Candidate, ambiguity, hold_pure_rotations, inlie
                                  score_all)
 from cellcal.dataset import Dataset, Sample
 from cellcal.diagnostics import finish_diagnostics, implausible_noise
-from cellcal.pose_screen import far_poses, repeated_poses, report_screened, unit_slip
 from cellcal.errors import SolveError
 from cellcal.local_fit import LocalFit, converged_or_start, local_fit, reestimate
 from cellcal.model import Batch, Problem, State, residuals
 from cellcal.noise import NoiseModel
 from cellcal.noise_check import (check_stated, estimate_degrees_of_freedom,
                                   few_degrees_warning)
+from cellcal.pose_screen import far_poses, repeated_poses, report_screened, unit_slip
 from cellcal.refine import refine_and_judge
 from cellcal.references import Sphere
 from cellcal.result import SolveResult
@@ -89,6 +89,20 @@ def _in_a_fixed_order(samples: list[Sample]) -> list[Sample]:
                 s = replace(s, points=p[order])
         out.append(s)
     return out
+
+
+def _screened_batch(samples: list[Sample], repeats: dict, header) -> tuple[Batch, dict]:
+    """(the batch of ``samples`` without the repeated poses (``repeats``) and the far ones,
+    {sample index: distance (m)} of the far ones). Far is judged on the shapes' points:
+    clutter does not make a pose far, nor hide one."""
+    samples = [replace(s, points=np.zeros((0, 3))) if i in repeats else s
+               for i, s in enumerate(samples)]
+    batch = Batch.from_samples(header.mount, samples).for_reference(header.reference)
+    far_rows = far_poses(batch, header.initial)
+    far = {int(batch.pose_index[r]): d for r, d in far_rows.items()}
+    if far_rows:
+        batch = batch.subset(np.array([r for r in range(len(batch.A_R)) if r not in far_rows]))
+    return batch, far
 
 
 def _segmented(samples: list[Sample], problem: Problem, reference, noise_floor_m: float | None):
@@ -195,14 +209,7 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
     if segment_poses and problem.sensor_kind != "point":
         samples, shapes = _segmented(samples, problem, header.reference,
                                      prior.sensor_m if (stated or fixed) else None)
-    samples = [replace(s, points=np.zeros((0, 3))) if i in repeats else s
-               for i, s in enumerate(samples)]
-    batch = Batch.from_samples(header.mount, samples).for_reference(header.reference)
-    # (on the shapes' points: clutter does not make a pose far, nor hide one)
-    far_rows = far_poses(batch, header.initial)
-    far = {int(batch.pose_index[r]): d for r, d in far_rows.items()}
-    if far_rows:
-        batch = batch.subset(np.array([r for r in range(len(batch.A_R)) if r not in far_rows]))
+    batch, far = _screened_batch(samples, repeats, header)
     n_repeated = sum(len(dataset.samples[i].points) for i in repeats)
     n_total = (n_measured - n_repeated) * batch.per_point   # every measured point's residuals
     skipped = [s for s in (shapes or []) if not s.found]
