@@ -64,6 +64,7 @@ SUBSET_TRIM = 0.3         # a point sensor's implausible fit: fits without up to
 SUBSET_TRIES = 20         # the poses, and on this many random halves
 START_POINTS = 150        # points per pose used while comparing starts ...
 START_TOTAL = 30000       # ... and choosing the weights, at most this many in all (>= 20 a pose)
+START_FACTOR = 3.0        # a statement this far from the plain fit's noise is rescaled first
 SEARCH_POINTS = 50        # points per pose while several starts are compared
 
 
@@ -278,6 +279,13 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
             # from the plain fit's minimum the Huber stage has nothing left to do: the noise
             # is estimated there at once and the fit goes on with Tukey's weights
             plain = fits["plain"]
+            # a statement far from the residuals' own size is no start for the estimate:
+            # from ten times too much noise or more the robot's part was lost (estimated 0,
+            # the one-sigma 2-3 times too small; an outside audit); scaled to that size, its
+            # proportions are kept
+            f = plain.noise.sensor_m / model_prior.sensor_m
+            if not 1.0 / START_FACTOR <= f <= START_FACTOR:
+                model_prior = model_prior.scaled(f, f)
             start_noise = reestimate(problem, sub, plain.linearization(problem, sub),
                                      plain.noise, start=model_prior)
             fits["model"] = converged_or_start(problem, sub, local_fit(

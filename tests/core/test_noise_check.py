@@ -195,3 +195,22 @@ def test_a_point_sensors_pessimistic_statement_is_rejected(factor):
     assert res.noise_check["z"]["scale"] < -3.5
     for a, b in zip(res.std_position_larger, truth.std_position_larger):
         assert b is not None and a is not None and 0.5 < a / b < 2.0
+
+
+@pytest.mark.parametrize("factor", [10.0, 100.0, 1000.0])
+def test_a_far_pessimistic_statement_does_not_lose_the_robot_noise(factor):
+    """Started from a statement ten times too large or more, the per-pose model's estimate lost
+    the robot's part (0 instead of 20-30 um) and the one-sigma went wrong by up to 2.5 times
+    (an outside audit: 5.5 sigma with exit 0). Started from the statement scaled to the plain
+    fit's size, it is the estimate the data give without any statement."""
+    for seed in range(3):
+        ds = make_dataset(kind="stripe", reference="plane", n_poses=20, n_points=40, seed=seed)
+        stated = ds.header.noise
+        ds.header.noise = None
+        free = solve(ds)
+        ds.header.noise = {k: v * factor for k, v in stated.items()}
+        res = solve(ds)
+        assert res.noise_check["agrees"] is False
+        assert res.model_noise.robot_position_m == pytest.approx(
+            free.model_noise.robot_position_m, rel=0.05)
+        assert res.std_position_larger == pytest.approx(free.std_position_larger, rel=0.05)
