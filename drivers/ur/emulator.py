@@ -55,7 +55,10 @@ class Emulator:
         self._stop = threading.Event()
 
     def _drop(self, down_s: float) -> None:
-        for s in self.services:
+        # a pulled cable takes every port at once: the RTDE link (the one a client watches)
+        # goes last, so that no client learns of the drop while another port still answers
+        # (a dashboard stop sent at once got through before its port closed, under load)
+        for s in reversed(self.services):
             s.drop(down_s)
 
     def _data_stop(self, down_s: float) -> None:
