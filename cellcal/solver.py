@@ -183,7 +183,20 @@ def solve(dataset: Dataset, method: str = "gls", noise: NoiseModel | None = None
     ``global_start`` None: when needed. ``segment_poses``: find each pose's shape first
     (``cellcal.segment``). ``weights``: ``auto`` (the per-pose noise model or plain per-point
     weights, whichever predicts held-out poses better), ``model`` or ``plain``. ``empirical``:
-    compute the leave-one-pose-out jackknife."""
+    compute the leave-one-pose-out jackknife. A fit that breaks down numerically (data no
+    calibration can fit: rotations in degrees) is a ``SolveError`` saying so."""
+    try:
+        return _solve(dataset, method, noise, global_start, segment_poses, weights, empirical)
+    except np.linalg.LinAlgError as e:
+        raise SolveError(f"{dataset.path}: the fit broke down numerically ({e}): the flange "
+                         "poses and the points are far from anything a calibration fits; check "
+                         "the flange poses (metres, a rotation vector in radians) and the "
+                         "points' units (metres)") from None
+
+
+def _solve(dataset: Dataset, method: str, noise: NoiseModel | None, global_start: bool | None,
+           segment_poses: bool, weights: str, empirical: bool) -> SolveResult:
+    """``solve``'s work (its arguments)."""
     if method not in METHODS:
         raise SolveError(f"unknown method '{method}' (one of {', '.join(METHODS)})")
     if weights not in ("auto", "model", "plain"):

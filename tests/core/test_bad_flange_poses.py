@@ -110,3 +110,16 @@ def test_a_dataset_in_millimetres_is_said_to_be(slip, words):
         ds.header.reference = Sphere(ref.center, ref.radius * 1000.0, True)
     with pytest.raises(SolveError, match=words + ".*millimetres given"):
         solve(ds)
+
+
+def test_a_fit_that_breaks_down_numerically_is_a_message_not_a_traceback(monkeypatch):
+    """Rotations in degrees once drove a per-pose covariance singular deep inside a polish
+    (numpy's LinAlgError, a traceback; an outside audit): the solve says what to check."""
+    import cellcal.local_fit as local_fit_module
+    from cellcal.errors import SolveError
+
+    def broken(*a, **k):
+        raise np.linalg.LinAlgError("Singular matrix")
+    monkeypatch.setattr(local_fit_module, "_lm", broken)
+    with pytest.raises(SolveError, match="broke down numerically.*radians"):
+        solve(make_dataset(kind="stripe", reference="plane", seed=6))
