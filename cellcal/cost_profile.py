@@ -58,6 +58,12 @@ def flat_directions(problem: Problem, batch: Batch, fit: LocalFit) -> np.ndarray
     others refitted with it held, rises at ``PROBE_SIGMAS`` one-sigma to either side by less
     than ``FLAT_SHARE`` of the quadratic's, or on one side by less than ``SKEW_BELOW`` of it and
     ``SKEW_SHARE`` of the other side's."""
+    return _probed(problem, batch, fit)[0]
+
+
+def _probed(problem: Problem, batch: Batch, fit: LocalFit):
+    """(``flat_directions``, and ``_information``'s lengths and normal equations when any
+    direction was probed, else None)."""
     P = problem.n_params
     N = fit.obs.null_space
     if not N.shape[1]:
@@ -65,13 +71,13 @@ def flat_directions(problem: Problem, batch: Batch, fit: LocalFit) -> np.ndarray
         # whether any direction is weak enough to be probed
         L = characteristic_lengths(problem, batch, fit.state)
         if np.linalg.eigvalsh(fit.obs.covariance * np.outer(L, L))[-1] <= PROBE_FLOOR_M ** 2:
-            return np.zeros((P, 0))
+            return np.zeros((P, 0)), None
     L, dinv, lin, ne = _information(problem, batch, fit)
     # the fit moved in B0 (the complement of what it holds); there, the information A and the
     # metre-equivalent metric M give the one-sigma of each direction (A u = lam M u)
     B0 = fit.obs.observable_basis
     if not B0.shape[1]:
-        return np.zeros((P, 0))
+        return np.zeros((P, 0)), None
     M = B0.T @ (B0 * (L ** 2)[:, None])
     Ci = np.linalg.inv(np.linalg.cholesky(M))
     lam, W = np.linalg.eigh(Ci @ (B0.T @ ne.H @ B0) @ Ci.T)
@@ -104,7 +110,7 @@ def flat_directions(problem: Problem, batch: Batch, fit: LocalFit) -> np.ndarray
         if low >= NOT_LOWER and (low < FLAT_SHARE * quadratic or (
                 low < SKEW_BELOW * quadratic and low < SKEW_SHARE * high)):
             flat.append(v / np.linalg.norm(v))
-    return np.array(flat).T if flat else np.zeros((P, 0))
+    return (np.array(flat).T if flat else np.zeros((P, 0))), (L, ne)
 
 
 def hold_flat_directions(problem: Problem, batch: Batch, fit: LocalFit,
@@ -113,10 +119,10 @@ def hold_flat_directions(problem: Problem, batch: Batch, fit: LocalFit,
     first guess ``state0`` puts them and their neighbours given the first guess's one-sigma
     along them, as for an undetermined direction (``held_at_first_guess``); ``fit`` itself
     when there is none."""
-    flat = flat_directions(problem, batch, fit)
+    flat, information = _probed(problem, batch, fit)
     if not flat.shape[1]:
         return fit
-    L, _, _, ne = _information(problem, batch, fit)
+    L, ne = information
     obs = analyse(ne.H, problem, L, STD_LIMIT_M, guess_std=first_guess_std(problem),
                   held=np.column_stack([fit.obs.null_space, flat]))
     return held_at_first_guess(problem, batch, replace(fit, obs=obs), state0)

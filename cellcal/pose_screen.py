@@ -4,7 +4,7 @@ such a pose tilts the plane through its far points, a 500 m lever, and no noise 
 it from the rest afterwards), and poses recorded twice (the same flange pose and points: a run
 appended twice shrank every one-sigma by 1/sqrt(2)).
 
-Units: m. Points are taken into the reference's frame (``frames.points_in_carrier``).
+Units: m. Points are taken into the reference's frame (``model.points_in_reference_frame``).
 """
 
 from __future__ import annotations
@@ -14,10 +14,10 @@ import numpy as np
 from cellcal.dataset import Sample
 from cellcal.geometry import Pose
 from cellcal.model import Batch, points_in_reference_frame
+from cellcal.references import SPHERE_RADIUS_MAX_M
 from cellcal.stats import median
 
 POINTS_MAX_M = 20.0       # no sensor here measures farther: a median point beyond is in mm
-RADIUS_MAX_M = 1.0        # no reference sphere is larger
 FAR_FACTOR = 10.0         # a pose this many times the typical pose's distance from the rest ...
 FAR_MIN_M = 1.0           # ... and this far (beyond an arm's reach of the reference) is far
 MIN_POSES = 4
@@ -39,6 +39,7 @@ def far_poses(batch: Batch, X0: Pose) -> dict[int, float]:
     limit = max(FAR_FACTOR * float(median(d)), FAR_MIN_M)
     return {int(k): float(d[k]) for k in np.flatnonzero(d > limit)}
 
+
 def _row_medians(p: np.ndarray, mask: np.ndarray) -> np.ndarray:
     """(n, 3) per row the median of ``p`` (n, m, 3) over the entries ``mask`` (n, m) keeps
     (each row keeps at least one)."""
@@ -51,12 +52,12 @@ def _row_medians(p: np.ndarray, mask: np.ndarray) -> np.ndarray:
 def unit_slip(dataset) -> str:
     """A sentence when the dataset's points or sphere are in millimetres (the median of each
     pose's first ``FAR_POINTS`` points farther than ``POINTS_MAX_M`` from the sensor, a radius
-    over ``RADIUS_MAX_M``), else ""."""
+    over ``SPHERE_RADIUS_MAX_M``), else ""."""
     ref = dataset.header.reference
     radius = getattr(ref, "radius", 0.0)
-    if radius > RADIUS_MAX_M:
+    if radius > SPHERE_RADIUS_MAX_M:
         return (f"the reference sphere's radius is {radius:g} m (none is larger than "
-                f"{RADIUS_MAX_M:g} m): metres expected (millimetres given?)")
+                f"{SPHERE_RADIUS_MAX_M:g} m): metres expected (millimetres given?)")
     pts = [np.asarray(s.points, dtype=float).reshape(-1, 3)[:FAR_POINTS]
            for s in dataset.samples if len(s.points)]
     far = float(median(np.linalg.norm(np.concatenate(pts), axis=1))) if pts else 0.0
@@ -86,6 +87,7 @@ def repeated_poses(samples: list[Sample]) -> dict[int, int]:
         else:
             out[i] = same
     return out
+
 
 def report_screened(res, dataset, repeats: dict[int, int], far: dict[int, float]) -> None:
     """The poses left out before the fit, in ``res.skipped_poses`` (with the reason) and in

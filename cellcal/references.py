@@ -16,6 +16,8 @@ from typing import Any, Union
 
 import numpy as np
 
+SPHERE_RADIUS_MAX_M = 1.0   # no reference sphere is larger: a radius beyond is in another unit
+
 
 @dataclass(frozen=True)
 class Plane:

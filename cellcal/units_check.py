@@ -13,11 +13,10 @@ import math
 import numpy as np
 
 from cellcal.errors import ConfigError
-
+from cellcal.references import SPHERE_RADIUS_MAX_M
 
 TOOL_REACH_M = {"flange": 1.0, "cell": 10.0}   # a sensor pose farther than this from its parent
 CELL_REACH_M = 5.0        # a reference, home flange pose or range beyond this: another unit
-RADIUS_MAX_M = 1.0        # no reference sphere is larger
 TWO_PI = 2.0 * math.pi + 1e-9
 
 
@@ -58,10 +57,10 @@ def units_plausible(cell, path: str) -> None:
             raise ConfigError(path, fld + part, f"{where:g} m from the origin (more than "
                                          f"{CELL_REACH_M:g} m): metres expected (millimetres "
                                          "given?)")
-        if r is not None and r.kind == "sphere" and r.radius > RADIUS_MAX_M:
-            raise ConfigError(path, f"{fld}.radius", f"{r.radius:g} m (no reference sphere is "
-                                                     f"larger than {RADIUS_MAX_M:g} m): metres "
-                                                     "expected (millimetres given?)")
+        if r is not None and r.kind == "sphere" and r.radius > SPHERE_RADIUS_MAX_M:
+            raise ConfigError(path, f"{fld}.radius",
+                              f"{r.radius:g} m (no reference sphere is larger than "
+                              f"{SPHERE_RADIUS_MAX_M:g} m): metres expected (millimetres given?)")
     if cell.sensor.range_m[1] > CELL_REACH_M:
         raise ConfigError(path, "sensor.range_m", f"up to {cell.sensor.range_m[1]:g} m (more "
                                                   f"than {CELL_REACH_M:g} m): metres expected "

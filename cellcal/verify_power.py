@@ -219,20 +219,45 @@ def _sensor_information(pool) -> np.ndarray:
 
 @dataclass(frozen=True)
 class ShiftTest:
-    statistic: float          # T = g^T H^-1 g
+    statistic: float          # T = g^T H^-1 g (or with the stored frame's covariance)
     df: int
     p_value: float
-    shift_m: float            # |estimated translation|
-    shift_rad: float          # |estimated rotation| (visible axes)
     detected: bool            # p_value < alpha
     limit: DetectionLimit
-    delta: tuple = ()         # the estimated shift (6: m, rad; 0 about a point sensor's beam)
+    delta: tuple              # the estimated shift (6: m, rad; 0 about a point sensor's beam)
+
+    @property
+    def shift_m(self) -> float:
+        """|estimated translation| (m)."""
+        return float(np.linalg.norm(self.delta[:3]))
+
+    @property
+    def shift_rad(self) -> float:
+        """|estimated rotation| (rad, the visible axes)."""
+        return float(np.linalg.norm(self.delta[3:]))
 
     def moved(self, cell: CellConfig) -> bool:
         """Detected, and at least ``MOVED_SHARE`` of the shift that matters (``detect``)."""
         m, rad = detect(cell)
         return self.detected and (self.shift_m >= MOVED_SHARE * m
                                   or self.shift_rad >= MOVED_SHARE * rad)
+
+    def moved_text(self, cell: CellConfig) -> str:
+        """The verdict's sentence for a sensor that has ``moved``."""
+        m, rad = detect(cell)
+        return (f"the sensor has moved: estimated shift {self.shift_m * 1e3:.3f} mm / "
+                f"{np.degrees(self.shift_rad):.3f} deg (p = {self.p_value:.2g} with the stored "
+                f"frame's own one-sigma counted), a verify must catch {m * 1e3:g} mm / "
+                f"{np.degrees(rad):g} deg")
+
+    def to_dict(self, cell: CellConfig) -> dict:
+        """The verify JSON's ``shift``: the estimate (m, rad), the test, whether the sensor
+        moved and the shift that matters."""
+        m, rad = detect(cell)
+        return {"position_m": self.shift_m, "orientation_rad": self.shift_rad,
+                "delta": list(self.delta), "p_value": self.p_value,
+                "detected": bool(self.detected), "moved": bool(self.moved(cell)),
+                "matters_m": m, "matters_rad": rad}
 
     def text(self) -> str:
         word = "a shift detected" if self.detected else "no shift detected"
@@ -298,8 +323,7 @@ def shift_test(cell: CellConfig, dataset: Dataset, X: Pose, reference: Reference
     p = float(stats.chi2.sf(T, df))
     full = np.zeros(6)
     full[vis] = delta
-    return ShiftTest(T, df, p, float(np.linalg.norm(full[:3])), float(np.linalg.norm(full[3:])),
-                     p < alpha, limit, tuple(float(v) for v in full))
+    return ShiftTest(T, df, p, p < alpha, limit, tuple(float(v) for v in full))
 
 
 def verify_rows(cell: CellConfig, test: Optional[ShiftTest]) -> list[tuple[str, str]]:

@@ -60,7 +60,7 @@ class VerifyOutcome:
     def to_json_dict(self) -> dict:
         """``pass``, ``rms`` / ``max_abs`` (inliers, m), ``tolerance`` (the rms one, m),
         ``tolerances`` (every limit judged against, m and share), ``shift`` (the shift test,
-        ``shift_dict``; None when it could not be computed), ``dataset`` and ``report``
+        ``ShiftTest.to_dict``; None when it could not be computed), ``dataset`` and ``report``
         (paths)."""
         return {"pass": bool(self.passed), "rms": float(self.rms),
                 "max_abs": float(self.max_abs), "tolerance": float(self.tolerance),
@@ -163,12 +163,7 @@ def judge_verify(cell: CellConfig, ds_path: Path, X: Pose, reference, ui: Ui,
     problems = fit_problems(fit, tol.verify_rms_mm, tol.verify_max_mm)
     shift = verify_power.verify_shift(cell, ds, X, reference)
     if shift is not None and shift.moved(cell):
-        m, rad = verify_power.detect(cell)
-        problems.append(
-            f"the sensor has moved: estimated shift {shift.shift_m * 1e3:.3f} mm / "
-            f"{np.degrees(shift.shift_rad):.3f} deg (p = {shift.p_value:.2g} with the stored "
-            f"frame's own one-sigma counted), a verify must catch {m * 1e3:g} mm / "
-            f"{np.degrees(rad):g} deg")
+        problems.append(shift.moved_text(cell))
     passed = not problems
     rows = fit_rows(fit, tol.verify_rms_mm, tol.verify_max_mm)
     if problems:
@@ -197,12 +192,4 @@ def judge_verify(cell: CellConfig, ds_path: Path, X: Pose, reference, ui: Ui,
     return VerifyOutcome(passed, fit.rms_inliers, fit.max_abs_inliers,
                          tol.verify_rms_mm / 1000.0, str(ds_path), str(report),
                          tol.verify_max_mm / 1000.0, MAX_OUTLIER_SHARE,
-                         None if shift is None else shift_dict(cell, shift))
-
-
-def shift_dict(cell: CellConfig, t: "verify_power.ShiftTest") -> dict:
-    """The JSON ``shift``: the estimate (m, rad), the test and whether the sensor moved."""
-    m, rad = verify_power.detect(cell)
-    return {"position_m": t.shift_m, "orientation_rad": t.shift_rad,
-            "delta": list(t.delta), "p_value": t.p_value, "detected": bool(t.detected),
-            "moved": bool(t.moved(cell)), "matters_m": m, "matters_rad": rad}
+                         None if shift is None else shift.to_dict(cell))
