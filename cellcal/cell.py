@@ -75,10 +75,10 @@ FINGERPRINT_FIELDS = ("mount", "robot.model", "sensor.kind", "sensor.range_m", "
                       "sensor.points", "reference", "limits")
 
 
-def fingerprint(cell) -> str:
-    """``sha256:<hex>`` of the fields in ``FINGERPRINT_FIELDS`` (canonical JSON): the robot,
-    the sensor's geometry, the reference and the limits a plan was checked against. The tool
-    frame is left out, so a plan stays valid across a recalibration of the same cell."""
+def fingerprint_settings(cell) -> dict:
+    """{field: value} of the fields in ``FINGERPRINT_FIELDS`` (the config's JSON values): what
+    the fingerprint is taken of, and what a plan file keeps so that a refusal names the field
+    that changed."""
     data = cell.model_dump(mode="json")
     picked = {}
     for name in FINGERPRINT_FIELDS:
@@ -86,5 +86,17 @@ def fingerprint(cell) -> str:
         for part in name.split("."):
             v = v[part]
         picked[name] = v
-    text = json.dumps(picked, sort_keys=True, separators=(",", ":"))
+    return picked
+
+
+def fingerprint_of(settings: dict) -> str:
+    """``sha256:<hex>`` of ``settings`` (``fingerprint_settings``) as canonical JSON."""
+    text = json.dumps(settings, sort_keys=True, separators=(",", ":"))
     return "sha256:" + hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
+
+
+def fingerprint(cell) -> str:
+    """``sha256:<hex>`` of the fields in ``FINGERPRINT_FIELDS``: the robot, the sensor's
+    geometry, the reference and the limits a plan was checked against. The tool frame is left
+    out, so a plan stays valid across a recalibration of the same cell."""
+    return fingerprint_of(fingerprint_settings(cell))

@@ -1,13 +1,14 @@
 """The plan file: one JSON object, the header then the plan's body (``Plan.to_dict``).
 
 ``{"format": "cellcal-plan", "version": 2, "cell": NAME, "fingerprint": "sha256:...",
-"purpose": "calibrate" | "verify", "home": pose, "poses": [pose...], "predicted_std": {...},
+"purpose": "calibrate" | "verify", "settings": {field: value}, "home": pose, "poses": [pose...], "predicted_std": {...},
 "unobservable": [...], ...}`` (no ``purpose``: a calibration's); a pose
 is ``{"id", "flange": UR pose (m, rad), "q": joints (rad)}``. ``cellcal plan`` writes it,
 ``cellcal calibrate --plan FILE`` runs it, and every run keeps its plan beside its dataset
 (``DATASET.plan.json``) so that ``--resume`` visits the same poses. ``fingerprint`` is
 ``cellcal.cell.fingerprint`` of the cell it was made for: a plan is only run on a cell whose
-robot, sensor geometry, reference and limits are the same.
+robot, sensor geometry, reference and limits are the same; ``settings`` holds those fields'
+values, so that a refusal names the ones that changed.
 """
 
 from __future__ import annotations
@@ -16,9 +17,14 @@ import json
 import os
 from pathlib import Path
 
-from cellcal.cell import FINGERPRINT_FIELDS, fingerprint
-from cellcal.errors import CellcalError, ConfigError
-from cellcal.planning import Plan
+import numpy as np
+
+from cellcal.cell import FINGERPRINT_FIELDS, fingerprint, fingerprint_of, fingerprint_settings
+from cellcal.errors import CellcalError, ConfigError, PlanError
+from cellcal.planning import Plan, resolve_home
+
+HOME_SAME_M = 1e-3            # a plan's home this close to the cell's (position, rotation) is
+HOME_SAME_RAD = np.radians(0.5)   # the same home
 
 FORMAT = "cellcal-plan"
 VERSION = 2
@@ -31,7 +37,8 @@ def plan_document(plan: Plan, cell, purpose: str = "calibrate") -> dict:
     """The file's object: header (format, version, cell name, fingerprint, purpose) and the
     plan."""
     return {"format": FORMAT, "version": VERSION, "cell": cell.name,
-            "fingerprint": fingerprint(cell), "purpose": purpose, **plan.to_dict()}
+            "fingerprint": fingerprint(cell), "purpose": purpose,
+            "settings": fingerprint_settings(cell), **plan.to_dict()}
 
 
 def write_plan(path: str | Path, plan: Plan, cell, purpose: str = "calibrate") -> str:
@@ -51,6 +58,40 @@ def write_plan(path: str | Path, plan: Plan, cell, purpose: str = "calibrate") -
     except OSError as e:
         raise CellcalError(f"{path}: cannot write the plan ({e.strerror})") from None
     return path
+
+
+def _changed(data: dict, cell) -> str:
+    """What differs between the plan's cell and ``cell``: the fields named, with both values
+    where they are short; every fingerprinted field where the plan does not say (an older
+    plan, or settings that do not match its own fingerprint)."""
+    was = data.get("settings")
+    if not isinstance(was, dict) or fingerprint_of(was) != data.get("fingerprint"):
+        return f"{', '.join(FINGERPRINT_FIELDS)} must be the same"
+    now = fingerprint_settings(cell)
+    parts = []
+    for name in FINGERPRINT_FIELDS:
+        if was.get(name) != now[name]:
+            a, b = json.dumps(was.get(name)), json.dumps(now[name])
+            parts.append(f"{name} {a} in the plan, {b} now" if len(a) + len(b) <= 80
+                         else f"{name} differs")
+    return "; ".join(parts)
+
+
+def home_notice(plan: Plan, cell) -> str:
+    """A sentence when the plan's home is not the cell's configured one (the run goes to the
+    plan's home, where its poses start), else ``""``."""
+    try:
+        home = resolve_home(cell)
+    except PlanError:
+        return ""
+    a = plan.home.T_base_flange
+    dt, dr = a.distance_to(home.T_base_flange)
+    if dt <= HOME_SAME_M and dr <= HOME_SAME_RAD:
+        return ""
+    return (f"this plan's home is not the cell's home ({dt * 1e3:.1f} mm, "
+            f"{np.degrees(dr):.1f} deg apart): the run goes to the plan's home, flange "
+            f"{np.round(a.as_ur(), 4).tolist()}; make the plan again with `cellcal plan` to "
+            "start from the cell's")
 
 
 def read_plan(path: str | Path, cell=None, missing: str = "no such file",
@@ -85,8 +126,8 @@ def read_plan(path: str | Path, cell=None, missing: str = "no such file",
     if cell is not None and data.get("fingerprint") != fingerprint(cell):
         raise ConfigError(path, "fingerprint", mismatch or
                           f"this plan was made for the cell '{data.get('cell')}' with other "
-                          f"settings than '{cell.name}' has now ({', '.join(FINGERPRINT_FIELDS)}"
-                          " must be the same): make the plan again with `cellcal plan`")
+                          f"settings than '{cell.name}' has now ({_changed(data, cell)}): "
+                          "make the plan again with `cellcal plan`")
     try:
         plan = Plan.from_dict(data)
     except (KeyError, ValueError, TypeError) as e:

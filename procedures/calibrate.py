@@ -85,6 +85,10 @@ def calibrate(opts: CalibrateOptions, ui: Ui, devices: Optional[Devices] = None
         ds_path = out_dir / "calibration.jsonl"
         run.require_new(ds_path)
         plan = planfile.read_plan(opts.plan, cell) if opts.plan else None
+    if opts.plan and not opts.resume:
+        notice = planfile.home_notice(plan, cell)
+        if notice:
+            ui.print(f"[yellow]{opts.plan}: {notice}[/yellow]")
     if opts.dry_run:
         ui.print("[bold]dry run[/bold]: the cell's robot and sensor are replaced by simulated ones")
     if devices is None:

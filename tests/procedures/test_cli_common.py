@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from cellcal.procedures.cli import main
 
@@ -93,7 +94,50 @@ def test_calibrate_runs_a_saved_plan_of_its_own_cell_only(tmp_path, capsys):
                  "--dry-run", "--out", str(tmp_path / "r2")]) == 2
     err = capsys.readouterr().err.strip()
     assert "p.json" in err and "fingerprint" in err and len(err.splitlines()) == 1
+    # the field that changed is named, not the list of every field a plan depends on
+    assert "limits differs" in err and "reference" not in err and "mount" not in err
     assert not (tmp_path / "r2").exists()
+
+
+def test_a_refused_plan_names_a_short_setting_with_both_values(tmp_path, capsys):
+    cell = make_cell(tmp_path)
+    plan_path = tmp_path / "p.json"
+    assert main(["plan", "--config", str(cell), "--out", str(plan_path)]) in (0, 3)
+    other = make_cell(tmp_path, {"robot": {"model": "UR10e"}}, filename="other.yaml")
+    capsys.readouterr()
+    assert main(["calibrate", "--config", str(other), "--plan", str(plan_path), "--yes",
+                 "--dry-run", "--out", str(tmp_path / "r2")]) == 2
+    err = capsys.readouterr().err
+    assert 'robot.model "UR5e" in the plan, "UR10e" now' in err and "limits" not in err
+    # a plan that does not say what it was made for (its settings dropped or edited): every
+    # field it depends on is listed
+    saved = json.loads(plan_path.read_text())
+    saved["settings"]["limits"] = "edited"
+    plan_path.write_text(json.dumps(saved))
+    assert main(["calibrate", "--config", str(other), "--plan", str(plan_path), "--yes",
+                 "--dry-run", "--out", str(tmp_path / "r3")]) == 2
+    err = capsys.readouterr().err
+    assert "mount, robot.model" in err and "must be the same" in err
+
+
+def test_a_saved_plan_whose_home_is_not_the_cells_says_so(tmp_path, capsys):
+    """A cell whose home was changed after its plan was saved: the plan still fits the cell
+    (the home is not part of the fingerprint), but its run starts at the plan's home, and the
+    person approving it is told before anything moves."""
+    cell = make_cell(tmp_path)
+    plan_path = tmp_path / "p.json"
+    assert main(["plan", "--config", str(cell), "--out", str(plan_path)]) in (0, 3)
+    q = yaml.safe_load(cell.read_text())["home"]["q"]
+    moved = make_cell(tmp_path, {"home": {"q": [q[0] + 0.05] + q[1:]}}, filename="moved.yaml")
+    capsys.readouterr()
+    assert main(["calibrate", "--config", str(moved), "--plan", str(plan_path), "--yes",
+                 "--dry-run", "--out", str(tmp_path / "r")]) == 0
+    out = " ".join(capsys.readouterr().out.split())
+    assert "this plan's home is not the cell's home" in out and "deg apart" in out
+    # its own cell: no such sentence
+    assert main(["calibrate", "--config", str(cell), "--plan", str(plan_path), "--yes",
+                 "--dry-run", "--out", str(tmp_path / "r2")]) == 0
+    assert "plan's home" not in capsys.readouterr().out
 
 
 def test_a_yes_no_question_shows_its_hint():
