@@ -77,6 +77,38 @@ def _changed(data: dict, cell) -> str:
     return "; ".join(parts)
 
 
+def _numbers(v, n: int) -> bool:
+    return isinstance(v, list) and len(v) == n and all(
+        isinstance(x, (int, float)) and not isinstance(x, bool) and np.isfinite(x) for x in v)
+
+
+def _what(v) -> str:
+    if isinstance(v, list):
+        return f"{len(v)} values" if len(v) != 6 else "not all finite numbers"
+    return "missing" if v is None else f"{type(v).__name__} {str(v)[:40]!r}"
+
+
+def _check_poses(path: str, data: dict) -> None:
+    """The home and every pose a dict with an ``id``, a ``flange`` UR pose (6 numbers: m, rad)
+    and optional ``q`` (6 joint angles, rad): a ``ConfigError`` naming the pose and field."""
+    poses = data.get("poses")
+    if not isinstance(poses, list):
+        raise ConfigError(path, "poses", "missing or not a list of poses")
+    for where, pose in [("home", data.get("home"))] + [(f"poses[{k}]", p)
+                                                       for k, p in enumerate(poses)]:
+        if not isinstance(pose, dict):
+            raise ConfigError(path, where, "missing or not a pose object")
+        pid = pose.get("id")
+        if not isinstance(pid, int) or isinstance(pid, bool):
+            raise ConfigError(path, f"{where}.id", f"{pid!r}: a whole number expected")
+        if not _numbers(pose.get("flange"), 6):
+            raise ConfigError(path, f"{where}.flange", f"{_what(pose.get('flange'))}: a UR pose "
+                                                       "of 6 finite numbers (m, rad) expected")
+        if pose.get("q") is not None and not _numbers(pose["q"], 6):
+            raise ConfigError(path, f"{where}.q", f"{_what(pose['q'])}: 6 finite joint angles "
+                                                  "(rad) expected")
+
+
 def home_notice(plan: Plan, cell) -> str:
     """A sentence when the plan's home is not the cell's configured one (the run goes to the
     plan's home, where its poses start), else ``""``."""
@@ -128,9 +160,13 @@ def read_plan(path: str | Path, cell=None, missing: str = "no such file",
                           f"this plan was made for the cell '{data.get('cell')}' with other "
                           f"settings than '{cell.name}' has now ({_changed(data, cell)}): "
                           "make the plan again with `cellcal plan`")
+    _check_poses(path, data)
     try:
         plan = Plan.from_dict(data)
-    except (KeyError, ValueError, TypeError) as e:
+    except KeyError as e:
+        raise ConfigError(path, str(e.args[0]), "missing: not a whole cellcal plan file; make "
+                                                "the plan again with `cellcal plan`") from None
+    except (ValueError, TypeError) as e:
         raise ConfigError(path, None, f"not a cellcal plan file ({type(e).__name__}: {e})"
                           ) from None
     if not plan.poses:

@@ -153,3 +153,27 @@ def test_a_yes_no_question_shows_its_hint():
         ui = Ui(answers=[""], console=Console(file=out, width=200))
         assert ui.confirm("Start the run?", default) is default
         assert f"Start the run? {hint}" in out.getvalue()
+
+
+@pytest.mark.parametrize("edit, field, words", [
+    (lambda d: d["poses"][3].update(q=d["poses"][3]["q"][:5]), "poses[3].q", "5 values"),
+    (lambda d: d["poses"][2].update(flange=[1, 2]), "poses[2].flange", "2 values"),
+    (lambda d: d["poses"][1]["q"].__setitem__(1, "x"), "poses[1].q", "not all finite"),
+    (lambda d: d.pop("home"), "home", "missing"),
+    (lambda d: d.pop("criterion"), "criterion", "missing"),
+])
+def test_a_damaged_plan_file_names_the_pose_and_field(tmp_path, capsys, edit, field, words):
+    """A hand-edited plan had given a numpy reshape message ("cannot reshape array of size 5
+    into shape (6,)") naming no pose."""
+    cell = make_cell(tmp_path)
+    plan_path = tmp_path / "p.json"
+    assert main(["plan", "--config", str(cell), "--out", str(plan_path)]) in (0, 3)
+    saved = json.loads(plan_path.read_text())
+    edit(saved)
+    plan_path.write_text(json.dumps(saved))
+    capsys.readouterr()
+    assert main(["calibrate", "--config", str(cell), "--plan", str(plan_path), "--yes",
+                 "--dry-run", "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err
+    assert f"field '{field}'" in err and words in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "r").exists()
