@@ -164,7 +164,10 @@ def _pose_subset_candidates(problem: Problem, batch: Batch, state0: State,
     subsets = [np.sort(order[:rows - k]) for k in range(1, int(SUBSET_TRIM * rows) + 1)]
     rng = np.random.default_rng(0)
     half = max((rows + 1) // 2, problem.n_params + 2)
-    subsets += [np.sort(rng.choice(rows, size=half, replace=False))
+    # the halves drawn over the poses in the order of their flange positions, not the file's:
+    # with the lines shuffled the result moved by up to 0.02 of its one-sigma
+    canon = np.lexsort(batch.A_t.T[::-1])
+    subsets += [np.sort(canon[rng.choice(rows, size=half, replace=False)])
                 for _ in range(SUBSET_TRIES) if half < rows]
     out = []
     for idx in subsets:

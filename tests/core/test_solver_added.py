@@ -338,6 +338,26 @@ def test_a_cloud_solves_the_same_whatever_the_order_of_its_points():
     assert b.rejected_share == a.rejected_share
 
 
+def test_a_point_sensors_pose_subsets_do_not_depend_on_the_order_of_its_poses():
+    """The random halves of the poses a point sensor's global search fits were drawn by place
+    in the file: with the lines shuffled the result moved by up to 0.02 of its one-sigma."""
+    from dataclasses import replace
+
+    from cellcal.dataset import Dataset
+    ds = make_dataset(kind="point", reference="sphere", n_poses=30, seed=2,
+                      initial_error=(0.02, 15.0), reference_error=(0.02, 0.0))
+    wild = np.random.default_rng(2).choice(30, 3, replace=False)     # three wild readings
+    ds = Dataset(ds.header, [replace(s, points=s.points + 0.02 * (i in wild) * np.eye(3)[2])
+                             for i, s in enumerate(ds.samples)], ds.path)
+    a = solve(ds, global_start=True)
+    sigma = np.array(a.std_position_larger, dtype=float)
+    for seed in (100, 101):
+        order = np.random.default_rng(seed).permutation(len(ds.samples))
+        b = solve(Dataset(ds.header, [ds.samples[i] for i in order], ds.path),
+                  global_start=True)
+        assert np.abs((b.sensor_pose.t - a.sensor_pose.t) / sigma).max() < 1e-6
+
+
 def test_a_cluttered_set_solves_the_same_whatever_the_order_of_its_poses():
     """The shape search's random draws came from one stream over all poses, so a pose's draws
     depended on the poses listed before it: with the lines shuffled, a stripe on a sphere in
