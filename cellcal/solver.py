@@ -62,6 +62,8 @@ RADIUS_SIGMAS = 5.0       # a stated radius is named wrong when the fitted one i
 RADIUS_RMS = 0.8          # one-sigma away and fits with at most this share of the rms
 SUBSET_TRIM = 0.3         # a point sensor's implausible fit: fits without up to this share of
 SUBSET_TRIES = 20         # the poses, and on this many random halves
+SMALL_TRIES = 40          # then this many random subsets of the parameters' number and
+SMALL_EXTRA = 4           # this many more poses, from the best fit so far
 START_POINTS = 150        # points per pose used while comparing starts ...
 START_TOTAL = 30000       # ... and choosing the weights, at most this many in all (>= 20 a pose)
 START_FACTOR = 3.0        # a statement this far from the plain fit's noise is rescaled first
@@ -150,25 +152,29 @@ def _starts(problem: Problem, batch: Batch, state0: State, shapes, header) -> li
 
 
 def _pose_subset_candidates(problem: Problem, batch: Batch, state0: State,
-                            noise: NoiseModel) -> list[Candidate]:
-    """Fits from the first guess on subsets of the poses, each carried to all poses under the
-    subset's noise: the poses less the 1, 2, ... (up to ``SUBSET_TRIM``) that the first guess
-    explains worst, and ``SUBSET_TRIES`` random halves. With one point a pose a few wild
-    readings pull a robust fit of all poses away (there is no pose shape to reject them by); a
-    subset without them does not."""
+                            noise: NoiseModel, small: bool = False) -> list[Candidate]:
+    """Fits from ``state0`` on subsets of the poses, each carried to all poses under the
+    subset's noise: the poses less the 1, 2, ... (up to ``SUBSET_TRIM``) that ``state0``
+    explains worst, and ``SUBSET_TRIES`` random halves; ``small``: ``SMALL_TRIES`` random
+    subsets of ``n_params + SMALL_EXTRA`` poses instead (from the best fit so far: a subset
+    that small is often free of every wild reading, a half hardly ever is). With one point a
+    pose a few wild readings pull a robust fit of all poses away (there is no pose shape to
+    reject them by); a subset without them does not."""
     rows = len(batch.A_R)
     if rows < 8:
         return []
     r0 = np.where(batch.mask, np.abs(residuals(batch, state0)), 0.0).max(axis=1)
     order = np.argsort(r0)
-    subsets = [np.sort(order[:rows - k]) for k in range(1, int(SUBSET_TRIM * rows) + 1)]
+    subsets = [] if small else [np.sort(order[:rows - k])
+                                for k in range(1, int(SUBSET_TRIM * rows) + 1)]
     rng = np.random.default_rng(0)
-    half = max((rows + 1) // 2, problem.n_params + 2)
+    half = problem.n_params + SMALL_EXTRA if small else \
+        max((rows + 1) // 2, problem.n_params + 2)
     # the halves drawn over the poses in the order of their flange positions, not the file's:
     # with the lines shuffled the result moved by up to 0.02 of its one-sigma
     canon = np.lexsort(batch.A_t.T[::-1])
     subsets += [np.sort(canon[rng.choice(rows, size=half, replace=False)])
-                for _ in range(SUBSET_TRIES) if half < rows]
+                for _ in range(SMALL_TRIES if small else SUBSET_TRIES) if half < rows]
     out = []
     for idx in subsets:
         part = local_fit(problem, batch.subset(idx), state0, noise, True, 30, search=True)
@@ -275,6 +281,12 @@ def _solve(dataset: Dataset, method: str, noise: NoiseModel | None, global_start
                                              search=True)))
         if problem.sensor_kind == "point":
             cands += _pose_subset_candidates(problem, look, state0, search)
+            score_all(cands, look)
+            # the poses explained worst, judged again under the best fit so far: under a far
+            # first guess they need not be the wild readings (with 8 of 40 wild, no start had
+            # left them all out, and the result was 4-5 one-sigma off)
+            start = min(cands, key=lambda c: c.score).fit.state
+            cands += _pose_subset_candidates(problem, look, start, search, small=True)
         score_all(cands, look)
         best = min(cands, key=lambda c: c.score)
         used_global = best.label in ("orientation search", "pose subset") or bool(global_start)

@@ -206,6 +206,24 @@ def test_a_rival_that_fits_the_inliers_worse_is_no_second_solution():
     assert np.nanmax(np.abs(e / s)) < 4.0
 
 
+@pytest.mark.parametrize("seed", [1, 8, 39])
+def test_a_point_sensor_with_a_fifth_of_its_readings_wild_finds_the_clean_fit(seed):
+    """8 of 40 readings 10-100 mm off, the first guess 20 mm / 15 degrees off: no start had
+    left every wild reading out (a half of the poses hardly ever does), and the fit that bent
+    to a few of them came out 4-5 one-sigma off (seeds 8, 39), or determined nothing (1)."""
+    ds = make_dataset(kind="point", reference="sphere", n_poses=40, n_points=1, seed=500 + seed,
+                      initial_error=(0.02, 15.0), reference_error=(0.02, 0.0))
+    rng = np.random.default_rng(seed)
+    for i in rng.choice(40, 8, replace=False):
+        p = ds.samples[i].points
+        ds.samples[i].points = p + np.array([0, 0, rng.uniform(0.01, 0.1)]) * np.sign(p[0, 2])
+    res = solve(ds)
+    assert res.exit_code == 3 and "beam" in res.unobservable[0].text
+    _, _, e = pose_error(ds, res.sensor_pose)
+    s = np.array(res.std_position_larger + res.std_orientation_larger, dtype=float)
+    assert np.isfinite(s).sum() == 5 and np.nanmax(np.abs(e / s)) < 3.0
+
+
 @pytest.mark.parametrize("initial_error", [(0.003, 3.0), (0.010, 5.0)])
 def test_a_stripe_turned_about_one_axis_holds_and_says_so(initial_error):
     """A stripe on a plane, the flange turned only about the plane's normal: the fit is exit 3
