@@ -34,7 +34,7 @@ class ConfigError(CellcalError):
     exit_code = 2
 
     def __init__(self, path: str, field: str | None, message: str):
-        self.path, self.field = path, field
+        self.path, self.field, self.message = path, field, message
         where = path + (f", field '{field}'" if field else "")
         super().__init__(f"{where}: {message}")
 

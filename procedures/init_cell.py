@@ -14,6 +14,7 @@ Units: metres and radians in the file; mm and degrees on screen.
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 from typing import Optional
@@ -22,7 +23,7 @@ import numpy as np
 
 from cellcal.config import load_cell
 from cellcal.procedures import drivers_factory  # noqa: F401 (registers the profile check)
-from cellcal.errors import CellcalError, ConfigError
+from cellcal.errors import CellcalError, ConfigError, UsageError
 from cellcal.kinematics import UrArm
 from cellcal.procedures.ui import Ui
 
@@ -37,8 +38,47 @@ def _ask(ui: Ui, given: Optional[str], question: str) -> str:
         return given
     reply = ui._input(f"{question}: ")  # noqa: SLF001 - the Ui's one input path
     if reply is None or not reply.strip():
-        raise ConfigError("cellcal init", None, f"no answer to '{question}'")
+        raise UsageError(f"no answer to '{question}'")
     return reply.strip()
+
+
+def _yaml_str(v: str) -> str:
+    """``v`` as a YAML scalar that reads back as the same string (a JSON string is one):
+    ``yes``, ``12``, ``my: cell`` or ``#cell`` unquoted would not."""
+    return json.dumps(str(v))
+
+
+def check_profile_range(profile) -> None:
+    """A profile whose readings are measured from a zero inside its measuring range (``range_m``
+    starting below 0: a profiler's coordinates centred on its range) cannot give a cell's
+    ``sensor.range_m``, the depth from the sensor's origin: a ``ConfigError`` saying what to
+    do, raised before any device is touched."""
+    near, far = profile.range_m
+    if near >= 0:
+        return
+    raise ConfigError(
+        f"profile {profile.name}", "range_m",
+        f"[{near:g}, {far:g}] m: this sensor's readings are measured from a zero inside its "
+        "measuring range, and a cell's sensor frame starts at the sensor (sensor.range_m is "
+        "the depth from it, 0 <= near < far). Copy the profile, set zero_offset_m to the "
+        "distance from the sensor to the zero of its readings (data sheet: the clearance "
+        "distance plus half the measuring range) and range_m to the depths that gives, then "
+        "run init again with --profile COPY.yaml")
+
+
+def _reserve(out: str) -> str:
+    """Create ``out``'s folder and an empty temporary file beside it (its path), so that a
+    path that cannot be written is said before any device is touched."""
+    folder = os.path.dirname(os.path.abspath(out))
+    tmp = os.path.join(folder, f".{Path(out).name}.tmp")
+    try:
+        os.makedirs(folder, exist_ok=True)
+        with open(tmp, "w", encoding="utf-8"):
+            pass
+    except OSError as e:
+        raise ConfigError(out, None, f"cannot write the cell file here ({e.strerror}): "
+                                     "choose another --out") from None
+    return tmp
 
 
 def read_robot(host: str) -> dict:
@@ -96,12 +136,12 @@ def cell_text(name: str, host: str, robot: dict, profile, port: str, pts: np.nda
 # (PolyScope {robot['version']}) with a {profile.name} sensor. Check every value marked CHECK.
 # Metres and radians; poses are UR [x, y, z, rx, ry, rz] (rotation vector).
 # Every field, its unit and its default: README, "Your own cell".
-name: {name}
+name: {_yaml_str(name)}
 mount: flange                    # flange: the sensor rides on the flange; cell: it stands in the cell
 robot:
   driver: ur                     # ur: a real controller (ur_rtde); sim: simulated
   model: {robot['model']}
-  host: {host}                   # the controller's address (RTDE 30004, dashboard 29999)
+  host: {_yaml_str(host)}                   # the controller's address (RTDE 30004, dashboard 29999)
   repeatability_m: 3.0e-5        # one-sigma flange position noise, m (data sheet: 0.03 mm)
   repeatability_rad: 2.0e-5      # one-sigma flange orientation noise, rad
   settle_packets: 5              # RTDE packets at rest before a pose counts as settled
@@ -109,7 +149,7 @@ sensor:
   kind: {profile.kind}
   driver: {DRIVER_OF_TRANSPORT[profile.link.transport]}
   profile: {profile.name}        # config/sensors/{profile.name}.yaml
-  port: {port}
+  port: {_yaml_str(port)}
   device_id: {profile.link.default_device_id}                   # Modbus id / station number
   noise_m: 1.0e-5                # one-sigma noise per point, m (CHECK: data sheet)
   range_m: [{near:g}, {far:g}]        # measuring range along the sensor's z axis, m
@@ -162,33 +202,35 @@ def init_cell(out: str, ui: Ui, host: Optional[str] = None, profile: Optional[st
     if not profile:
         ui.print("sensor profiles: " + ", ".join(list_profiles()))
     profile = _ask(ui, profile, "sensor profile")
+    from cellcal.drivers.sensors import load_profile  # noqa: PLC0415
+    check_profile_range(load_profile(profile))
     port = _ask(ui, port, "sensor port (/dev/ttyUSB0, socket://host:port, or host:port)")
-    robot = read_robot(host)
-    ui.print(f"robot: {robot['model']} at {host}, serial {robot['serial']}, PolyScope "
-             f"{robot['version']}, safety {robot['safety']}, program {robot['program']} "
-             "(read only: nothing was uploaded, nothing moved)")
-    ui.print("joints: " + ", ".join(f"{np.degrees(q):.2f}" for q in robot["q"]) + " deg")
-    prof, pts = read_sensor(profile, port)
-    if len(pts):
-        ui.print(f"sensor: {prof.name} on {port}: {len(pts)} point(s), depth "
-                 f"{np.median(pts[:, 2]) * 1000:.3f} mm")
-    else:
-        ui.print(f"[yellow]sensor: {prof.name} on {port} answers but sees nothing (out of "
-                 "range)[/yellow]: move the robot until it sees the reference and run init again, "
-                 "or correct reference.offset by hand")
-    name = name or Path(out).stem
-    text = cell_text(name, host, robot, prof, port, pts)
-    folder = os.path.dirname(os.path.abspath(out))
-    os.makedirs(folder, exist_ok=True)
-    tmp = os.path.join(folder, f".{Path(out).name}.tmp")
-    with open(tmp, "w", encoding="utf-8") as f:
-        f.write(text)
+    tmp = _reserve(out)
     try:
-        load_cell(tmp)
-    except CellcalError:
-        os.unlink(tmp)
-        raise
-    os.replace(tmp, out)
+        robot = read_robot(host)
+        ui.print(f"robot: {robot['model']} at {host}, serial {robot['serial']}, PolyScope "
+                 f"{robot['version']}, safety {robot['safety']}, program {robot['program']} "
+                 "(read only: nothing was uploaded, nothing moved)")
+        ui.print("joints: " + ", ".join(f"{np.degrees(q):.2f}" for q in robot["q"]) + " deg")
+        prof, pts = read_sensor(profile, port)
+        if len(pts):
+            ui.print(f"sensor: {prof.name} on {port}: {len(pts)} point(s), depth "
+                     f"{np.median(pts[:, 2]) * 1000:.3f} mm")
+        else:
+            ui.print(f"[yellow]sensor: {prof.name} on {port} answers but sees nothing (out of "
+                     "range)[/yellow]: move the robot until it sees the reference and run init "
+                     "again, or correct reference.offset by hand")
+        name = name or Path(out).stem
+        with open(tmp, "w", encoding="utf-8") as f:
+            f.write(cell_text(name, host, robot, prof, port, pts))
+        try:
+            load_cell(tmp)
+        except ConfigError as e:      # named as the file the person asked for
+            raise ConfigError(out, e.field, e.message) from None
+        os.replace(tmp, out)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
     ui.print(f"cell file written: {out} (home = the robot's current pose). Check the lines "
              f"marked CHECK, then: cellcal plan --config {out}")
     return out
