@@ -6,7 +6,7 @@ description: Micro-Epsilon optoNCDT ILD1420-10 (SMR 20 mm, MR 10 mm), RS-422 bin
 source: "Micro-Epsilon Operating Instructions optoNCDT 1420, §7.5.2.1 'Values, Ranges' p.65 and §8 'Digital Interfaces RS422' p.84"
 zero_offset_m: 0.0
 direction: 1
-range_m: [0.0199, 0.0301]
+range_m: [0.020, 0.030]            # the measuring range: a reading in the start or end reserve (x < 643 or > 64877) is no point
 link:
   transport: serial
   baudrate: 921600

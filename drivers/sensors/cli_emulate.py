@@ -13,7 +13,7 @@ import threading
 
 from cellcal.drivers.sensors import start_emulator
 from cellcal.drivers.sensors.emulator_common import FAULT_KINDS, Faults, parse_fault_rates
-from cellcal.drivers.sensors.profile import load_profile
+from cellcal.drivers.sensors.profile import check_device_id, load_profile
 from cellcal.errors import ConfigError
 
 
@@ -42,13 +42,22 @@ def _refuse(message: str) -> int:
 def run_emulate(args) -> int:
     if not 0 <= args.listen_port <= 65535:
         return _refuse(f"--listen-port {args.listen_port}: a port is 0..65535 (0: a free one)")
-    if args.distance_m is not None and not args.distance_m > 0:
-        return _refuse(f"--distance-m {args.distance_m:g}: a distance is above 0 m")
     for spec in args.fault:
         if ":" not in spec:
             return _refuse(f"--fault {spec}: give the rate too, e.g. --fault {spec}:0.1 "
                            "(a fraction 0..1 of the replies)")
     profile = load_profile(args.profile)
+    if args.distance_m is not None:
+        # a profile whose readings start inside its range (a profiler's centred coordinates)
+        # reads below 0 too
+        lowest = min(profile.range_m[0], 0.0)
+        if not lowest <= args.distance_m < float("inf") or args.distance_m == 0.0 == lowest:
+            return _refuse(f"--distance-m {args.distance_m:g}: a finite distance "
+                           + ("above 0 m" if lowest == 0.0 else f"from {lowest:g} m") +
+                           f" (the profile's range is {profile.range_m[0]:g}..."
+                           f"{profile.range_m[1]:g} m)")
+    if args.device_id is not None:
+        check_device_id(profile, args.device_id, "--device-id")
     if args.distance_m is not None:
         profile = profile.model_copy(update={"emulator": profile.emulator.model_copy(
             update={"distance_m": args.distance_m})})

@@ -1,7 +1,7 @@
 """``cellcal sensor read``: read a sensor through its profile, for commissioning.
 
 Prints the device's identity (where the profile has identity registers), each reading (mm on
-screen), the readings dropped (saturated, outside ``range_m``), and the profile's unverified facts
+screen), the readings dropped (saturated, outside ``range_m``, no target), and the profile's unverified facts
 with the check to do on a real unit; ``--json`` prints ``{"readings": [{"points": [[x, y, z],
 ...]}, ...]}`` in metres in the sensor frame, nothing else on stdout (the rest goes to stderr).
 """
@@ -50,7 +50,7 @@ def describe(points: np.ndarray, kind: str) -> str:
 
 
 def run_read(args) -> int:
-    if args.count < 1 or args.average < 1 or args.timeout_s <= 0:
+    if args.count < 1 or args.average < 1 or not 0 < args.timeout_s < float("inf"):
         print("cellcal sensor: --count and --average must be >= 1, --timeout-s > 0",
               file=sys.stderr)
         return 2
@@ -99,7 +99,8 @@ def run_read(args) -> int:
         print(f"({sensor.bad_frames} bad frame(s) thrown away and resynchronised)",
               file=sys.stderr)
     dropped = [f"{n} {what}" for n, what in ((getattr(sensor, "saturated", 0), "saturated"), (
-        getattr(sensor, "out_of_range", 0), "outside range_m")) if n]
+        getattr(sensor, "out_of_range", 0), "outside range_m"), (
+        getattr(sensor, "no_target", 0), "no target (the device's own marker)")) if n]
     if dropped:
         print(f"dropped, no point: {', '.join(dropped)}", file=note)
     unverified = profile.unverified

@@ -4,7 +4,8 @@ p.65, §8.2 p.84), not from the profile.
 - The sensor streams: every ``period_s`` one value of three bytes, L ``00 D5..D0``,
   M ``01 D11..D6``, H ``10 D17..D12``, sent L, M, H; no request is needed.
 - x = (d / MR * 100 + 1) * 65520 / 102, d from the start of the measuring range (SMR), so that
-  d = (102/65520 x - 1) MR / 100; x is clipped to [0, 65520].
+  d = (102/65520 x - 1) MR / 100; x is clipped to [0, 65520] (unverified: what a real unit
+  sends for a target beyond its start and end reserves; the manual gives only the ranges).
 - Nothing in range: the error value ``NO_TARGET`` (the emulator's choice; see the profile).
 - This emulator's model: ILD1420-10, SMR 20 mm, MR 10 mm. It paces itself (``period_s``),
   which is far slower than the real 4 kHz but keeps the machine idle.

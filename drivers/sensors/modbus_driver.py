@@ -16,6 +16,7 @@ registers.
 from __future__ import annotations
 
 import logging
+import socket
 import time
 
 import numpy as np
@@ -28,7 +29,8 @@ from cellcal.drivers.sensors.decode import (BadFrame, Saturated, decode_measurem
                                             decode_point_registers, decode_stripe_registers,
                                             in_range)
 from cellcal.drivers.sensors.profile import (IdentityField, ModbusMeasurementsProtocol,
-                                             ModbusPointProtocol, SensorProfile)
+                                             ModbusPointProtocol, SensorProfile,
+                                             check_device_id)
 from cellcal.errors import ConnectionLost, DeviceErrorReply, DeviceTimeout
 
 # pymodbus logs every retry at error level; our errors say what happened, in one line.
@@ -37,13 +39,33 @@ logging.getLogger("pymodbus").addHandler(logging.NullHandler())
 
 def split_host_port(port: str, default: int = 502) -> tuple[str, int]:
     text = port.removeprefix("tcp://")
+    if "/" in text or "://" in text:
+        raise ConnectionLost(port, "a Modbus TCP sensor's port is host:port (a serial path or "
+                                   "URL is for a serial or Modbus RTU profile)")
     host, _, num = text.rpartition(":")
     if not host:
         return text, default
     try:
-        return host, int(num)
+        number = int(num)
     except ValueError:
         raise ConnectionLost(port, "expected host:port") from None
+    if not 1 <= number <= 65535:
+        raise ConnectionLost(port, f"port {number}: a TCP port is 1..65535")
+    return host, number
+
+
+def _why_not(transport: str, port: str, timeout_s: float) -> str:
+    """Why a link that pymodbus could not open fails (its ``connect()`` says only False)."""
+    try:
+        if transport == "modbus_tcp":
+            socket.create_connection(split_host_port(port), timeout=timeout_s).close()
+        else:
+            serial.serial_for_url(port, timeout=timeout_s).close()
+    except ConnectionLost as e:
+        return str(e).split(": ", 1)[-1]
+    except (OSError, serial.SerialException, ValueError) as e:
+        return getattr(e, "strerror", None) or str(e) or type(e).__name__
+    return "it answered a second attempt: a flaky link?"
 
 
 class ModbusSensor:
@@ -54,12 +76,14 @@ class ModbusSensor:
             raise ValueError(f"profile {profile.name} is not a Modbus profile")
         self.profile, self.port = profile, port
         self.device_id = profile.link.default_device_id if device_id is None else device_id
+        check_device_id(profile, self.device_id)
         self.name = f"{profile.name} on {port} (device {self.device_id})"
         self.kind = profile.kind
         self.bad_frames = 0
         self.requests = 0
         self.saturated = 0
         self.out_of_range = 0
+        self.no_target = 0             # readings the device itself marked "no target"
         self._client: ModbusSerialClient | ModbusTcpClient | None = None
         self._rx_bytes = 0
 
@@ -92,7 +116,8 @@ class ModbusSensor:
                 raise ConnectionLost(self.name, f"cannot open the port ({e})") from None
         if not client.connect():
             client.close()
-            raise ConnectionLost(self.name, "cannot connect")
+            raise ConnectionLost(self.name, "cannot connect ("
+                                 f"{_why_not(link.transport, self.port, link.reply_timeout_s)})")
         self._client = client
 
     def close(self) -> None:
@@ -171,6 +196,7 @@ class ModbusSensor:
             except Saturated:
                 self.saturated += 1
                 return np.zeros((0, 3))
+            self.no_target += not len(pts)
             pts, dropped = in_range(self.profile, pts)
             self.out_of_range += dropped
             return pts

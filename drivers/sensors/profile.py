@@ -491,6 +491,15 @@ def resolve_profile_path(name_or_path: str | Path,
     return folder / f"{text}.yaml"
 
 
+def check_device_id(profile: SensorProfile, device_id: int, what: str = "device id") -> None:
+    """A ``ConfigError`` when ``device_id`` is outside the profile's ``link.device_ids`` (``what``:
+    how the person gave it, e.g. ``--device-id``)."""
+    lo, hi = profile.link.device_ids
+    if not lo <= device_id <= hi:
+        raise ConfigError(f"profile {profile.name}", "link.device_ids",
+                          f"{what} {device_id} outside {lo}..{hi}")
+
+
 def load_profile(name_or_path: str | Path, profiles_dir: str | Path | None = None) -> SensorProfile:
     """Load and validate a profile; errors name the file and the field."""
     path = resolve_profile_path(name_or_path, profiles_dir)

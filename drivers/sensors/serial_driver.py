@@ -29,8 +29,8 @@ from cellcal.drivers.sensors.decode import (BadFrame, ReplyError, Saturated, asc
                                             p2_decode_read, p2_points, p2_read_request)
 from cellcal.drivers.sensors.framing import AsciiFramer, BinaryFramer, Profiler2Framer
 from cellcal.drivers.sensors.profile import (AsciiProtocol, BinaryProtocol, MEStreamProtocol,
-                                             SensorProfile)
-from cellcal.errors import ConfigError, ConnectionLost, DeviceErrorReply, DeviceTimeout
+                                             SensorProfile, check_device_id)
+from cellcal.errors import ConnectionLost, DeviceErrorReply, DeviceTimeout
 
 
 class SerialSensor:
@@ -46,12 +46,10 @@ class SerialSensor:
         self.requests = 0
         self.saturated = 0
         self.out_of_range = 0
+        self.no_target = 0             # readings the device itself marked "no target"
         self._decode_bad = 0
         self._ser: serial.SerialBase | None = None
-        lo, hi = profile.link.device_ids
-        if not lo <= self.device_id <= hi:
-            raise ConfigError(f"profile {profile.name}", "link.device_ids",
-                              f"device id {self.device_id} outside {lo}..{hi}")
+        check_device_id(profile, self.device_id)
         proto = profile.protocol
         if isinstance(proto, AsciiProtocol):
             self._framer = AsciiFramer(proto.terminator, proto.max_line)
@@ -73,6 +71,10 @@ class SerialSensor:
         if os.path.realpath(self.port).startswith("/dev/pts/"):
             # a pseudo-terminal (an emulator) has no line framing and refuses 7-bit settings
             framing = dict(bytesize=8, parity="N", stopbits=1)
+        if self.port.startswith(("socket://", "rfc2217://")) and \
+                not self.port.split("://", 1)[1].rpartition(":")[2].split("?")[0].isdigit():
+            raise ConnectionLost(self.name, "a network serial port is socket://host:port (or "
+                                            "rfc2217://host:port): the port number is missing")
         try:
             self._ser = serial.serial_for_url(
                 self.port, baudrate=link.baudrate, timeout=link.reply_timeout_s,
@@ -116,6 +118,7 @@ class SerialSensor:
         except Saturated:
             self.saturated += 1
             return np.zeros((0, 3))
+        self.no_target += not len(pts)
         pts, dropped = in_range(self.profile, pts)
         self.out_of_range += dropped
         return pts
