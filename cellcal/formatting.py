@@ -80,7 +80,7 @@ def pose_table(title: str, pose: Pose, mount: str = "flange"):
     rpy = np.degrees(pose.as_rpy())
     t.add_row("roll pitch yaw (°)", " ".join(f"{v:.4f}" for v in rpy))
     trans, q = pose.as_abb()
-    t.add_row("ABB trans (mm), rot [q1..q4]", " ".join(f"{v:.3f}" for v in trans) + " | "
+    t.add_row("ABB trans (mm), rot \\[q1..q4]", " ".join(f"{v:.3f}" for v in trans) + " | "
               + " ".join(f"{v:.6f}" for v in q))
     return t
 
