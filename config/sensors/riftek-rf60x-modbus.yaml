@@ -64,6 +64,8 @@ facts:
     source: "RF602 manual Rev 1.2.0, §11.8.1 'Input Registers', p.18"
   - what: "mm = D * S / 4000h (D the value, S the range in mm); base and range in millimetres"
     source: "RF602 manual Rev 1.2.0, §11.7.7 'Notes', p.15"
+  - what: "D * S / 4000h counts from the start of the measuring range, the base distance: the distance from the sensor is base + D * S / 4000h (the manual's example reads 2.066 mm on a sensor whose base is 80 mm, a distance inside its 50 mm range, not from its window)"
+    unverified: "put a target at a known distance from the sensor's reference face: the reading must be that distance, not that less the base (30 mm on an RF603 30/50)"
   - what: "holding register 39 selects the RS protocol: 0 RIFTEK, 1 ASCII, 2 MODBUS RTU; 40 = 0x00AA saves to FLASH"
     source: "RF602 manual Rev 1.2.0, §11.8.2 'Holding Registers', p.19"
   - what: "the protocol is selected in parameter 8Ah (0 RIFTEK default, 1 ASCII, 2 MODBUS RTU): Modbus is off from the factory"
