@@ -65,6 +65,9 @@ def run_emulate(args) -> int:
         faults = Faults(parse_fault_rates(args.fault), seed=args.seed)
     except ValueError as e:
         raise ConfigError("--fault", None, str(e)) from None
+    if faults.rates.get("error") and profile.emulator.error_code == "none":
+        return _refuse(f"--fault error: the {profile.name} has no error reply to inject (its "
+                       "manual gives none: see the profile's unverified facts)")
     options = {"device_id": args.device_id, "seed": args.seed}
     if profile.link.transport != "serial":
         options.update(host=args.host, port=args.listen_port)

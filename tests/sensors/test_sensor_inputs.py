@@ -100,3 +100,10 @@ def test_a_no_target_reading_is_counted():
         finally:
             sensor.close()
     assert sensor.no_target == 1 and sensor.out_of_range == 0
+
+
+def test_an_error_fault_a_device_cannot_send_is_refused(capsys):
+    """The Leuze ODSL 30 has no error reply in its manual: ``--fault error:1`` served normal
+    readings, and the fault was counted as served."""
+    assert main(["emulate", "sensor", "--profile", "leuze-odsl30", "--fault", "error:1"]) == 2
+    assert "has no error reply to inject" in capsys.readouterr().err
