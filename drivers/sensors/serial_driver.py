@@ -47,6 +47,7 @@ class SerialSensor:
         self.saturated = 0
         self.out_of_range = 0
         self.no_target = 0             # readings the device itself marked "no target"
+        self._last_bad = ""            # why the last frame was thrown away
         self._decode_bad = 0
         self._ser: serial.SerialBase | None = None
         check_device_id(profile, self.device_id)
@@ -59,6 +60,14 @@ class SerialSensor:
             self._framer = AsciiFramer("\n")  # unused: a stream has no reply frames
         else:
             self._framer = Profiler2Framer(proto)
+
+    def _bad_said(self) -> str:
+        """`` (N bad frames so far; the last: why)`` or ``""``."""
+        bad = self.bad_frames
+        if not bad:
+            return ""
+        last = f"; the last: {self._last_bad[:120]}" if self._last_bad else ""
+        return f" ({bad} bad frame{'s' * (bad != 1)} so far{last})"
 
     @property
     def bad_frames(self) -> int:
@@ -149,9 +158,7 @@ class SerialSensor:
                         raise DeviceErrorReply(self.name, e.code, e.meaning) from None
         except (serial.SerialException, OSError, termios.error) as e:
             raise ConnectionLost(self.name, f"port failed ({e})") from None
-        bad = self.bad_frames
-        raise DeviceTimeout(self.name, timeout_s, "no value streamed" + (
-            f" ({bad} bad frame{'s' * (bad != 1)} so far)" if bad else ""))
+        raise DeviceTimeout(self.name, timeout_s, "no value streamed" + self._bad_said())
 
     def _read_profiler2(self, deadline: float, timeout_s: float) -> np.ndarray:
         """The profile's address (one request), its size from the header, then the points in
@@ -187,10 +194,7 @@ class SerialSensor:
         while True:
             now = time.monotonic()
             if now >= deadline:
-                bad = self.bad_frames
-                what = "no valid reply" + (f" ({bad} bad frame{'s' * (bad != 1)} so far)"
-                                           if bad else "")
-                raise DeviceTimeout(self.name, timeout_s, what)
+                raise DeviceTimeout(self.name, timeout_s, "no valid reply" + self._bad_said())
             try:
                 ser.reset_input_buffer()
                 self._framer.flush()
@@ -219,8 +223,9 @@ class SerialSensor:
                     for frame in self._framer.feed(data):
                         try:
                             return decode(frame)
-                        except BadFrame:
+                        except BadFrame as e:
                             self._decode_bad += 1
+                            self._last_bad = str(e)
                         except ReplyError as e:
                             raise DeviceErrorReply(self.name, e.code, e.meaning) from None
             except (serial.SerialException, OSError, termios.error) as e:

@@ -107,3 +107,18 @@ def test_an_error_fault_a_device_cannot_send_is_refused(capsys):
     readings, and the fault was counted as served."""
     assert main(["emulate", "sensor", "--profile", "leuze-odsl30", "--fault", "error:1"]) == 2
     assert "has no error reply to inject" in capsys.readouterr().err
+
+
+def test_a_reply_without_the_asked_amplifier_says_so():
+    """A one-amplifier Keyence asked for amplifier 2 said only "no valid reply (4 bad frames so
+    far)": the reason the frames were thrown away is named."""
+    from cellcal.errors import DeviceTimeout
+    profile = load_profile("keyence-il-dlrs1a")
+    with start_emulator(profile, point(0.005)) as em:
+        sensor = make_sensor(profile, em.port, 2)
+        try:
+            with pytest.raises(DeviceTimeout, match=r"the last: reply .* has 1 field\(s\), no "
+                                                    r"field 2"):
+                sensor.read_points(0.5)
+        finally:
+            sensor.close()
