@@ -319,13 +319,24 @@ def validation_error_to_config_error(path: str, err: ValidationError,
 
 
 def load_yaml(path: str | Path) -> dict:
-    """Read a YAML mapping; a missing file or a YAML syntax error names the file."""
+    """Read a YAML mapping; a file that cannot be read (missing, a directory, not permitted,
+    not UTF-8 text, any ``OSError``) or a YAML syntax error is a ``ConfigError`` naming the
+    file."""
     path = str(path)
     try:
-        with open(path, encoding="utf-8") as f:
-            data = yaml.safe_load(f)
+        with open(path, "rb") as f:
+            raw = f.read()
     except FileNotFoundError:
         raise ConfigError(path, None, "no such file") from None
+    except OSError as e:  # a directory, permission denied, an I/O error ...
+        raise ConfigError(path, None, f"cannot read: {e.strerror or e}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        line = raw.count(b"\n", 0, e.start) + 1
+        raise ConfigError(path, None, f"not UTF-8 text at line {line}") from None
+    try:
+        data = yaml.safe_load(text)
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark else ""

@@ -217,8 +217,10 @@ def _solve_and_finish(opts, ui, cell, dev, ds_path: Path, out_dir: Path,
         if not out.written_back and not opts.dry_run:
             out.exit_code = 1   # declined (or refused): the help says 1
     finally:
-        history.finish_calibration(facts, opts.config, cell, spec, verdict.ok, out.written_back,
-                                   opts.dry_run, ds_path)
+        unrecorded = history.finish_calibration(facts, opts.config, cell, spec, verdict.ok,
+                                                out.written_back, opts.dry_run, ds_path)
+        if unrecorded:
+            ui.print(f"[yellow]{unrecorded}[/yellow]")
         report = run.report_for(f"cellcal calibration: {cell.name}", cell, ds,
                                 result.sensor_pose, spec["reference"],
                                 result.residuals_per_pose, rows, f"Result {text}", out_dir,

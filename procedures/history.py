@@ -9,6 +9,10 @@ A line (metres, radians, ISO 8601 UTC times)::
     {"time": ..., "kind": "verify", "rms": m, "max_abs": m, "pass": bool,
      "tolerance": m (the rms one), "dataset": path}
 
+``load`` checks every line (``check_line``: the fields above that are read, their types,
+lengths and finite values); a line that is not UTF-8, not JSON or not a history line is
+skipped with a ``file:line`` warning naming the field.
+
 ``drift_warning`` fits a straight line to the verify rms over time (the last ``TREND_RUNS``
 verifies, at least 3) and warns when it reaches the verify rms tolerance within
 ``tolerances.drift_horizon_days``. Dry runs are not recorded (they measure nothing real). ``robot_error`` turns the calibrations'
@@ -25,7 +29,9 @@ from typing import Optional
 
 import numpy as np
 
+from cellcal.errors import ConfigError
 from cellcal.geometry import Pose
+from cellcal.procedures.history_lines import check_line
 
 TREND_RUNS = 10
 MIN_TREND_RUNS = 3
@@ -44,10 +50,14 @@ def append(config_path: str | Path, entry: dict) -> Path:
     """Append one line (flushed and fsynced); ``time`` is added when missing."""
     path = history_path(config_path)
     line = {"time": _now(), **entry}
-    with open(path, "a", encoding="utf-8") as f:
-        f.write(json.dumps(line, allow_nan=False) + "\n")
-        f.flush()
-        os.fsync(f.fileno())
+    text = json.dumps(line, allow_nan=False) + "\n"
+    try:
+        with open(path, "a", encoding="utf-8") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+    except OSError as e:  # a directory, permission denied, a full disk ...
+        raise ConfigError(str(path), None, f"cannot write: {e.strerror or e}") from None
     return path
 
 
@@ -98,30 +108,40 @@ def record_verify(config_path, rms: float, max_abs: float, passed: bool, toleran
                                 "dataset": str(Path(dataset).resolve())})
 
 
-def _time(text: str) -> Optional[datetime]:
+def _read_lines(path: Path) -> list[bytes]:
     try:
-        t = datetime.fromisoformat(str(text))
-    except ValueError:
-        return None
-    return t if t.tzinfo else t.replace(tzinfo=timezone.utc)
+        with open(path, "rb") as f:
+            raw = f.read()
+    except OSError as e:  # a directory, permission denied, an I/O error ...
+        raise ConfigError(str(path), None, f"cannot read: {e.strerror or e}") from None
+    return raw.split(b"\n")
 
 
 def load(config_path: str | Path) -> tuple[list[dict], list[str]]:
-    """(entries in file order, each with ``_t`` a datetime; warnings for unreadable lines)."""
+    """(entries in file order, each with ``_t`` a datetime; warnings ``file:line: ...`` for
+    the lines skipped: not UTF-8, not JSON, or JSON but not a history line (``check_line``,
+    naming the field)). A history file that cannot be read is a ``ConfigError``."""
     path = history_path(config_path)
     entries, warnings = [], []
     if not path.exists():
         return entries, warnings
-    for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
-        if not line.strip():
+    for n, raw in enumerate(_read_lines(path), 1):
+        if not raw.strip():
+            continue
+        try:
+            line = raw.decode("utf-8")
+        except UnicodeDecodeError:
+            warnings.append(f"{path}:{n}: not a history line (not UTF-8 text), skipped")
             continue
         try:
             e = json.loads(line)
-            t = _time(e["time"])
-            if t is None or e.get("kind") not in ("calibrate", "verify"):
-                raise ValueError
-        except (ValueError, KeyError, TypeError):
-            warnings.append(f"{path}:{n}: not a history line, skipped")
+        except (ValueError, RecursionError):
+            warnings.append(f"{path}:{n}: not a history line (not JSON), skipped")
+            continue
+        try:
+            t = check_line(e)
+        except (ValueError, RecursionError) as err:
+            warnings.append(f"{path}:{n}: not a history line ({err}), skipped")
             continue
         e["_t"] = t
         entries.append(e)
@@ -178,24 +198,42 @@ def drift_warning(entries: list[dict], tolerance_mm: float, horizon_days: float
             "recalibration")
 
 
+def _kept(write, *args) -> str:
+    """``write(*args)``; ``""``, or the sentence saying the run is not in the history (a history
+    file that cannot be written: the run's result stands)."""
+    try:
+        write(*args)
+    except ConfigError as e:
+        return f"this run is not recorded in the history: {e}"
+    return ""
+
+
+def _entries(config_path) -> list[dict]:
+    try:
+        return load(config_path)[0]
+    except ConfigError:          # said when it was written; the report has no drift plot
+        return []
+
+
 def after_verify(config_path, cell, rms: float, max_abs: float, passed: bool, dataset,
-                 dry_run: bool, facts=None) -> Optional[str]:
-    """Record a verify (not a dry run), fill the report's drift plot, return the drift
-    warning (or None)."""
+                 dry_run: bool, facts=None) -> tuple[Optional[str], str]:
+    """Record a verify (not a dry run), fill the report's drift plot; (the drift warning or
+    None, ``""`` or the sentence saying the verify could not be recorded)."""
     tol = cell.tolerances
-    if not dry_run:
-        record_verify(config_path, rms, max_abs, passed, tol.verify_rms_mm / 1000.0, dataset)
-    entries, _ = load(config_path)
+    problem = "" if dry_run else _kept(record_verify, config_path, rms, max_abs, passed,
+                                       tol.verify_rms_mm / 1000.0, dataset)
+    entries = _entries(config_path)
     if facts is not None:
         facts.history, facts.history_tolerance_mm = series(entries), tol.verify_rms_mm
     if dry_run:
-        return None
-    return drift_warning(entries, tol.verify_rms_mm, tol.drift_horizon_days)
+        return None, problem
+    return drift_warning(entries, tol.verify_rms_mm, tol.drift_horizon_days), problem
 
 
 def finish_calibration(facts, config_path, cell, spec: dict, ok: bool, written_back: bool,
-                       dry_run: bool, dataset) -> None:
-    """Record a calibration (not a dry run) and fill the report's write-back and drift facts."""
+                       dry_run: bool, dataset) -> str:
+    """Record a calibration (not a dry run) and fill the report's write-back and drift facts;
+    ``""`` or the sentence saying it could not be recorded."""
     if dry_run:
         facts.write_back_text = "dry run: nothing written back"
     elif written_back:
@@ -205,6 +243,7 @@ def finish_calibration(facts, config_path, cell, spec: dict, ok: bool, written_b
                                  if frames.sensor_is_tool(cell.mount) else str(config_path))
     else:
         facts.write_back_text = "the cell file and the robot are unchanged"
-    if not dry_run:
-        record_calibration(config_path, spec, ok, written_back, dataset)
-    facts.history = series(load(config_path)[0])
+    problem = "" if dry_run else _kept(record_calibration, config_path, spec, ok,
+                                       written_back, dataset)
+    facts.history = series(_entries(config_path))
+    return problem

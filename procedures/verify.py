@@ -175,8 +175,11 @@ def judge_verify(cell: CellConfig, ds_path: Path, X: Pose, reference, ui: Ui,
         "FAIL: the stored tool frame no longer fits the measurements"
     facts = report_facts.verify_facts(cell, config, ds.header, MAX_OUTLIER_SHARE, dry_run)
     facts.pose_notes = dict(pose_notes or {})
-    warning = history.after_verify(config, cell, fit.rms_inliers, fit.max_abs_inliers, passed,
-                                   ds_path, dry_run, facts)
+    warning, unrecorded = history.after_verify(config, cell, fit.rms_inliers,
+                                               fit.max_abs_inliers, passed, ds_path, dry_run,
+                                               facts)
+    if unrecorded:
+        ui.print(f"[yellow]{unrecorded}[/yellow]")
     report = run.report_for(f"cellcal verify: {cell.name}", cell, ds, X, reference.to_dict(),
                             errors, rows, verdict, folder, "verify-report", facts=facts)
     if passed:

@@ -1,6 +1,8 @@
 """``cellcal history --config CELL.yaml [--json]``: the cell's tool frame and verify errors over
 time, from ``CELL.history.jsonl`` (``cellcal.procedures.history``). ``--json`` prints
-``{"history": [lines...], "drift_warning": str | null, "path": str}``. Exit 0; 2 no history."""
+``{"history": [lines...], "drift_warning": str | null, "path": str}`` (strict JSON). Lines that
+are not history lines (not JSON, or a field wrong: ``history.check_line``) are skipped with a
+``file:line`` warning on stderr naming the field. Exit 0; 2 no history."""
 
 from __future__ import annotations
 
@@ -30,15 +32,17 @@ def run(args) -> int:
     tol = cell.tolerances
     warning = history.drift_warning(entries, tol.verify_rms_mm, tol.drift_horizon_days)
     if args.json:
+        # strict JSON: every line was checked (history.check_line), none holds NaN/Infinity
         print(json.dumps({"path": str(path), "drift_warning": warning,
                           "history": [{k: v for k, v in e.items() if k != "_t"}
-                                      for e in entries]}))
+                                      for e in entries]}, allow_nan=False))
         return 0 if entries else 2
     if not entries:
         print(f"cellcal history: no history yet for {args.config} ({path} is written by every "
               "calibrate and verify)", file=sys.stderr)
         return 2
-    change = {e["_t"]: (mm, dg) for e, (t, mm, dg) in zip(
+    # each calibration's change from the first (keyed by the line: two may share a time)
+    change = {id(e): (mm, dg) for e, (t, mm, dg) in zip(
         [e for e in entries if e["kind"] == "calibrate" and e.get("pose")],
         history.tool_change(entries))}
     print(f"history of {cell.name} ({path}); verify tolerance {tol.verify_rms_mm:g} mm rms")
@@ -48,7 +52,7 @@ def run(args) -> int:
             T = Pose.from_ur(e["pose"])
             xyz = ", ".join(f"{v * 1000:.3f}" for v in T.t)
             rv = ", ".join(f"{np.degrees(v):.4f}" for v in T.as_ur()[3:])
-            mm, dg = change.get(e["_t"], (0.0, 0.0))
+            mm, dg = change.get(id(e), (0.0, 0.0))
             state = "written back" if e.get("written_back") else "not written back"
             ok = "within tolerances" if e.get("ok") else "OUTSIDE tolerances"
             print(f"{when}  calibrate  tool [{xyz}] mm, rotvec [{rv}] deg; {mm:.3f} mm / "

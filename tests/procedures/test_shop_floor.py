@@ -263,7 +263,7 @@ def test_real_and_simulated_devices_are_not_mixed(tmp_path, capsys, robot, senso
     (["--listen-port", "99999"], "--listen-port 99999: a port is 0..65535"),
     (["--host", "no.such.host.invalid"], "cannot listen on no.such.host.invalid"),
     (["--fault", "error"], "--fault error: give the rate too"),
-    (["--distance-m", "-1"], "--distance-m -1: a distance is above 0 m"),
+    (["--distance-m", "-1"], "--distance-m -1: a finite distance above 0 m"),
 ])
 def test_emulate_sensor_refuses_bad_options_in_one_line(args, expected):
     r = cellcal("emulate", "sensor", "--profile", "modbus-tcp-stripe", *args, timeout=120)
