@@ -188,17 +188,24 @@ def test_the_rotation_between_two_held_ones_carries_their_product(seed):
     assert np.isfinite(s).any() and np.nanmax(np.abs(e / s)) < 3.5
 
 
-def test_a_rival_that_fits_the_inliers_worse_is_no_second_solution():
-    """A point sensor on a sphere, 8 of 40 readings wild: with so many outliers clipped, every
-    start's score is about the same; a rival that fits the best's inliers worse than chance
-    allows is not called a second solution (it was exit 4)."""
-    seed = 25
+def _wild_point_set(seed: int):
+    """A point sensor on a sphere from a first guess 20 mm / 15 degrees off, 8 of its 40
+    readings 10-100 mm off along the beam."""
     ds = make_dataset(kind="point", reference="sphere", n_poses=40, n_points=1, seed=500 + seed,
                       initial_error=(0.02, 15.0), reference_error=(0.02, 0.0))
     rng = np.random.default_rng(seed)
     for i in rng.choice(40, 8, replace=False):
         p = ds.samples[i].points
         ds.samples[i].points = p + np.array([0, 0, rng.uniform(0.01, 0.1)]) * np.sign(p[0, 2])
+    return ds
+
+
+def test_a_rival_that_fits_the_inliers_worse_is_no_second_solution():
+    """A point sensor on a sphere, 8 of 40 readings wild: with so many outliers clipped, every
+    start's score is about the same; a rival that fits the best's inliers worse than chance
+    allows is not called a second solution (it was exit 4)."""
+    seed = 25
+    ds = _wild_point_set(seed)
     res = solve(ds)
     assert not res.ambiguous and res.exit_code == 3
     _, _, e = pose_error(ds, res.sensor_pose)
@@ -211,12 +218,7 @@ def test_a_point_sensor_with_a_fifth_of_its_readings_wild_finds_the_clean_fit(se
     """8 of 40 readings 10-100 mm off, the first guess 20 mm / 15 degrees off: no start had
     left every wild reading out (a half of the poses hardly ever does), and the fit that bent
     to a few of them came out 4-5 one-sigma off (seeds 8, 39), or determined nothing (1)."""
-    ds = make_dataset(kind="point", reference="sphere", n_poses=40, n_points=1, seed=500 + seed,
-                      initial_error=(0.02, 15.0), reference_error=(0.02, 0.0))
-    rng = np.random.default_rng(seed)
-    for i in rng.choice(40, 8, replace=False):
-        p = ds.samples[i].points
-        ds.samples[i].points = p + np.array([0, 0, rng.uniform(0.01, 0.1)]) * np.sign(p[0, 2])
+    ds = _wild_point_set(seed)
     res = solve(ds)
     assert res.exit_code == 3 and "beam" in res.unobservable[0].text
     _, _, e = pose_error(ds, res.sensor_pose)
