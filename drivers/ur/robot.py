@@ -43,7 +43,7 @@ from cellcal.protocols import RobotState
 from . import ur_status as st
 from .pendant import write_back_text
 from .ur_links import CONFIRM_S, UrLinks
-from .ur_watchdog import DEFAULT_WATCHDOG_HZ
+from .ur_watchdog import DEFAULT_WATCHDOG_HZ, control_up
 
 log = logging.getLogger(__name__)
 
@@ -453,6 +453,11 @@ class UrRobot(UrLinks):
         if self._ctl is not None and self._rcv is not None:
             try:
                 self._fresh()
+                # a command on a link that is gone never returns: ur_rtde waits for the stale
+                # state to say "ready", then reconnects and sends again, over and over, holding
+                # the GIL (no Ctrl-C; a controller killed mid-move hung a run for minutes)
+                if not (control_up(self._ctl) and self._rcv.isConnected()):
+                    raise ConnectionLost(self.name, f"RTDE link to {self.host}:30004 lost")
                 runtime = self._rcv.getRuntimeState()
                 if runtime != st.RUNTIME_PLAYING:   # not our stop: no silent re-upload later
                     self._foreign_stop = runtime
@@ -492,7 +497,7 @@ class UrRobot(UrLinks):
         if ctl is None:
             return
         try:
-            if self._playing():
+            if control_up(ctl) and self._playing():     # never a command on a lost link
                 ctl.stopScript()
         except Exception as e:  # noqa: BLE001 - the dashboard stop below still runs
             log.warning("%s: stopping the control script failed: %s", self.name, e)

@@ -17,7 +17,10 @@ is a warning (the arm was swapped or repaired: recalibrate).
 Held programs: after a protective or safeguard stop the program is paused, and Play on the
 pendant would finish cellcal's last move. ``end_held_program`` ends it through the dashboard's
 ``stop`` whenever the program is paused / pausing or safety is not normal, and confirms from the
-state that it stopped (a ``stop`` that returned nothing proves nothing).
+state that it stopped (a ``stop`` that returned nothing proves nothing) - only once cellcal
+uploaded its own program: a pendant program that a status read or a refused run finds held is
+left as it is (the checks say to stop it on the pendant). No command goes out on a link ur_rtde
+sees lost: it would wait for the stale state, reconnect and send again without end.
 
 What ur_rtde 1.6.5 does on a broken link, and how this module lives with it: the receive
 interface keeps its last values (``_fresh`` watches packet timestamps and calls a link lost
@@ -39,7 +42,7 @@ from cellcal.protocols import RobotInfo
 
 from . import ur_status as st
 from .rtde_reader import RtdeReader
-from .ur_watchdog import DEFAULT_WATCHDOG_HZ, Kicker, LockedControl
+from .ur_watchdog import DEFAULT_WATCHDOG_HZ, Kicker, LockedControl, control_up
 
 log = logging.getLogger(__name__)
 
@@ -77,6 +80,8 @@ class UrLinks:
         self._last_ts_wall = 0.0
         self._retired: list = []
         self._lost = False
+        self._owned = False           # cellcal uploaded a program: a held one may be ours
+        self._unanswered_said = False
         self._has_remote = True
 
     # connecting -------------------------------------------------------------------------------
@@ -181,6 +186,7 @@ class UrLinks:
                 raise RobotFault(self.name, f"the ur_rtde control script does not run: {e}") from None
             raise ConnectionLost(self.name, f"RTDE control at {self.host}: {e}") from None
         self._ctl = LockedControl(raw)
+        self._owned = True            # from now on a held program is cellcal's own
         # ur_rtde returns once its own RTDE session sees the script play; ours may still hold
         # an older packet (a loaded machine): wait until it agrees before anyone checks it
         t_end = time.monotonic() + CONFIRM_S
@@ -198,8 +204,13 @@ class UrLinks:
         self._lost = False
 
     def _playing(self) -> bool:
-        rcv = self._rcv
-        return rcv is not None and rcv.getRuntimeState() == st.RUNTIME_PLAYING
+        """Our program plays, as far as links that are still up say: a command sent on a link
+        that is gone never returns (ur_rtde waits for the stale state, then reconnects and
+        sends again, holding the GIL), so a lost link is never "playing"."""
+        rcv, ctl = self._rcv, self._ctl
+        if rcv is None or not rcv.isConnected() or (ctl is not None and not control_up(ctl)):
+            return False
+        return rcv.getRuntimeState() == st.RUNTIME_PLAYING
 
     # reading ----------------------------------------------------------------------------------
     def safety_word(self) -> str:
@@ -322,9 +333,11 @@ class UrLinks:
         log.info("%s: program %s, safety %s: ending it through the dashboard", self.name,
                  what, word)
         if not self._dashboard_stop():
-            log.error("%s: the program is %s and the dashboard does not answer: Play on the "
-                      "pendant would resume cellcal's last move; stop the program on the "
-                      "pendant", self.name, what)
+            if not self._unanswered_said:       # said once: a stop and the close both ask
+                self._unanswered_said = True
+                log.error("%s: the program is %s and the dashboard does not answer: Play on "
+                          "the pendant would resume cellcal's last move; stop the program on "
+                          "the pendant", self.name, what)
             return False
         t_end = time.monotonic() + CONFIRM_S
         while time.monotonic() < t_end:
@@ -342,11 +355,13 @@ class UrLinks:
             self._kicker.stop()
             self._kicker = None
         try:
-            if self._ctl is not None and self._playing():
+            if self._ctl is not None and self._playing():     # (a lost link is not playing)
                 self._ctl.stopScript()
         except Exception as e:  # closing must not hide the error that led here
             log.warning("%s: stopping the control script failed: %s", self.name, e)
-        if self._ctl is not None or self._dash is not None:
+        # a program cellcal never started is not its to end: a status read or a run refused
+        # or declined before motion leaves the pendant's program as it was
+        if self._owned and (self._ctl is not None or self._dash is not None):
             try:
                 self.end_held_program()
             except Exception as e:  # noqa: BLE001

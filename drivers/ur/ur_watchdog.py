@@ -59,6 +59,15 @@ class LockedControl:
         return call
 
 
+def control_up(ctl: LockedControl) -> bool:
+    """ur_rtde's own view of the control link (a getter: read without the lock, which a call
+    on a dying link may hold)."""
+    try:
+        return bool(ctl.raw.isConnected())
+    except Exception:  # noqa: BLE001 - an interface being torn down is not up
+        return False
+
+
 class Kicker:
     """``Kicker(locked_ctl, playing, min_hz)``: ``start()`` / ``stop()``. ``playing()`` says
     whether the program plays (no kick otherwise: ur_rtde would complain on stderr)."""
