@@ -25,6 +25,8 @@ from cellcal.planning import Plan, resolve_home
 
 HOME_SAME_M = 1e-3            # a plan's home this close to the cell's (position, rotation) is
 HOME_SAME_RAD = np.radians(0.5)   # the same home
+JOINTS_FLANGE_M = 1e-4        # a pose's joints reach its flange pose this closely (the file
+JOINTS_FLANGE_RAD = 1e-4      # holds both to 1e-16; the robot model's own fk: the same arm)
 
 FORMAT = "cellcal-plan"
 VERSION = 2
@@ -171,4 +173,27 @@ def read_plan(path: str | Path, cell=None, missing: str = "no such file",
                           ) from None
     if not plan.poses:
         raise ConfigError(path, "poses", "the plan has no pose")
+    if cell is not None:
+        _check_joints_give_flange(path, plan, cell)
     return plan
+
+
+def _check_joints_give_flange(path: str, plan: Plan, cell) -> None:
+    """Every pose's ``q`` reaches its ``flange`` (forward kinematics of the cell's robot, within
+    ``JOINTS_FLANGE_M`` / ``JOINTS_FLANGE_RAD``): the table shown for approval is drawn from the
+    flange poses, the robot is driven by the joints, and a file where they disagree would run
+    other poses than the ones approved."""
+    from cellcal.kinematics import UrArm  # noqa: PLC0415
+
+    arm = UrArm(cell.robot.model)
+    for where, pose in [("home", plan.home)] + [(f"poses[{k}]", p)
+                                               for k, p in enumerate(plan.poses)]:
+        if pose.q is None:
+            continue
+        dt, dr = arm.fk(pose.q).distance_to(pose.T_base_flange)
+        if dt > JOINTS_FLANGE_M or dr > JOINTS_FLANGE_RAD:
+            raise ConfigError(path, f"{where}.q", f"its joints put the flange {dt * 1e3:.1f} mm "
+                                                  f"/ {np.degrees(dr):.2f} deg from the pose's "
+                                                  "flange: the plan was edited or made for "
+                                                  "another robot; make it again with "
+                                                  "`cellcal plan`")

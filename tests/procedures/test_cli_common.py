@@ -161,6 +161,10 @@ def test_a_yes_no_question_shows_its_hint():
     (lambda d: d["poses"][1]["q"].__setitem__(1, "x"), "poses[1].q", "not all finite"),
     (lambda d: d.pop("home"), "home", "missing"),
     (lambda d: d.pop("criterion"), "criterion", "missing"),
+    # the table approved is drawn from the flange poses, the robot driven by the joints: a file
+    # where they disagree (by 1.5 m here) ran other poses than the ones shown (an outside audit)
+    (lambda d: d["poses"][2]["flange"].__setitem__(0, -2.0), "poses[2].q", "from the pose's"),
+    (lambda d: d["home"]["q"].__setitem__(0, d["home"]["q"][0] + 0.01), "home.q", "mm /"),
 ])
 def test_a_damaged_plan_file_names_the_pose_and_field(tmp_path, capsys, edit, field, words):
     """A hand-edited plan had given a numpy reshape message ("cannot reshape array of size 5
