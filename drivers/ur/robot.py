@@ -235,7 +235,7 @@ class UrRobot(UrLinks):
     def open_control(self) -> None:
         """The control link (see ``UrLinks.open_control``), asked for explicitly."""
         self._foreign_stop = None
-        super().open_control()
+        super().open_control(started=self._moved)
 
     def _warn_slider(self) -> None:
         fraction = float(self._rcv.getTargetSpeedFraction())

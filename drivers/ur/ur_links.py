@@ -161,12 +161,13 @@ class UrLinks:
             self.T_flange_tcp = Pose.from_ur(self._reader.latest()["tcp_offset"])
             self.tcp_known = True
 
-    def open_control(self) -> None:
+    def open_control(self, started: bool = False) -> None:
         """The control interface (stops a running program, uploads ur_rtde's), the watchdog
-        and its kicker. Only after the operator approved motion."""
+        and its kicker. Only after the operator approved motion. ``started``: the run has
+        moved already (reduced mode that came later does not end it: ``motion_problems``)."""
         if self._ctl is not None:
             return
-        problems = self.motion_problems(started=False)
+        problems = self.motion_problems(started=started)
         if problems:
             raise RobotFault(self.name, "; ".join(problems))
         import rtde_control

@@ -102,3 +102,26 @@ def test_a_controller_that_dies_mid_move_does_not_hang_the_stop():
     assert found, out.stdout[-2000:]
     stop_s, close_s = float(found[1]), float(found[2])
     assert stop_s < 10.0 and close_s < 15.0, out.stdout
+
+
+def test_reduced_mode_that_came_during_the_run_does_not_refuse_the_write_back():
+    """Reduced mode never ends a run that started (README): a run that finished in it had its
+    write-back refused as a pre-flight problem (exit 2, nothing written back)."""
+    from cellcal.geometry import Pose
+
+    from conftest import HOME_Q
+    host = free_host()
+    emu = start_emulator(host)
+    robot = make_robot(host)
+    try:
+        robot.move_j(HOME_Q, 1.0, 2.0)
+        control = EmulatorControl(host)
+        control.command("emulator fault reduced at=now")
+        wait_truth(control, lambda tr: tr["safety"] == "reduced", "reduced mode")
+        robot.stop()                       # the run is over: the control link is set aside
+        tcp = Pose.from_ur([0.01, -0.02, 0.08, 0.0, 0.0, 0.1])
+        robot.set_tcp(tcp)                 # opens the control link again: no motion
+        assert control.truth()["tcp"] == pytest.approx(tcp.as_ur().tolist(), abs=1e-9)
+    finally:
+        robot.close()
+        emu.stop()
