@@ -70,9 +70,9 @@ class DeviceError(CellcalError):
 class DeviceTimeout(DeviceError):
     """No answer in time: names the port or address and the seconds waited."""
 
-    def __init__(self, device: str, seconds: float, what: str = "no reply"):
+    def __init__(self, device: str, seconds: float, what: str = "no reply", then: str = ""):
         self.seconds = seconds
-        super().__init__(device, f"{what} within {seconds:g} s")
+        super().__init__(device, f"{what} within {seconds:.3g} s{then}")
 
 
 class DeviceErrorReply(DeviceError):

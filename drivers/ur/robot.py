@@ -402,7 +402,9 @@ class UrRobot(UrLinks):
             if scaled > deadline_s or now - t0 > 10 * deadline_s:
                 if quiet >= self.settle_packets:
                     raise RobotFault(self.name, f"{what} stopped short of its target")
-                raise DeviceTimeout(self.name, deadline_s, f"{what} did not finish")
+                raise DeviceTimeout(self.name, deadline_s, f"{what} did not finish",
+                                    ": it is stopped now; check what holds the arm back (a "
+                                    "collision, the speed slider, a joint limit)")
 
     def _lost_during_move(self, what: str, err: ConnectionLost) -> ConnectionLost:
         """The link dropped mid-move: stop through the dashboard (its own socket, reconnected

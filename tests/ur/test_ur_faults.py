@@ -1,5 +1,6 @@
 """Each emulator fault ends in its clear error, with the robot stopped (real ur_rtde client)."""
 
+import re
 import _thread
 import signal
 import threading
@@ -72,6 +73,7 @@ def test_a_move_that_never_finishes_times_out_and_is_stopped(emulator, control, 
     assert not worker.is_alive(), "move_l still waits for a move that never finishes"
     err = outcome.get("error")
     assert isinstance(err, DeviceTimeout) and "move_l did not finish within" in str(err), outcome
+    assert "it is stopped now" in str(err) and re.search(r"within \d+(\.\d{1,2})? s", str(err))
     # the move's own deadline: 1.5 x its duration at the commanded speed + the margin (0.5 s)
     assert err.seconds == pytest.approx(1.5 * trapezoid(0.03, 0.1, 0.5)[1] + 0.5)
     assert time.monotonic() - t0 >= err.seconds     # not given up before it
