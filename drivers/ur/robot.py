@@ -214,6 +214,12 @@ class UrRobot(UrLinks):
         if runtime in st.RUNTIME_HELD:
             problems.append(f"a program is {st.RUNTIME_WORDS[runtime]} on the controller: "
                             "Play would resume it; stop it on the pendant first")
+        if not self.tcp_known and self._ctl is None:
+            # said before the plan is shown: the flange pose needs the active TCP, which this
+            # version sends only through the control link, and that opens only for motion
+            problems.append(f"the active TCP is unknown: PolyScope {self.info.version} does "
+                            "not stream tcp_offset (3.12 / 5.5.1 and later do): update "
+                            "PolyScope")
         return problems, q
 
     def _ready_to_move(self) -> None:

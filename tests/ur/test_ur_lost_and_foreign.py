@@ -125,3 +125,17 @@ def test_reduced_mode_that_came_during_the_run_does_not_refuse_the_write_back():
     finally:
         robot.close()
         emu.stop()
+
+
+def test_a_polyscope_without_tcp_offset_is_said_at_the_device_check():
+    """PolyScope 5.5.0 streams no tcp_offset: calibrate showed the whole plan and only then
+    stopped, with no remedy; the device check says it before anything is shown."""
+    host = free_host()
+    emu = start_emulator(host, extra_args=["--version", "5.5.0.0"])
+    robot = make_robot(host, control=False)
+    try:
+        problems, _ = robot.check_before_motion()
+        assert any("tcp_offset" in p and "update PolyScope" in p for p in problems), problems
+    finally:
+        robot.close()
+        emu.stop()
