@@ -23,7 +23,7 @@ import numpy as np
 
 from cellcal.config import load_cell
 from cellcal.procedures import drivers_factory  # noqa: F401 (registers the profile check)
-from cellcal.errors import CellcalError, ConfigError, UsageError
+from cellcal.errors import ConfigError, UsageError
 from cellcal.kinematics import UrArm
 from cellcal.procedures.ui import Ui
 
