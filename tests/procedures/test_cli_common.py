@@ -181,3 +181,13 @@ def test_a_damaged_plan_file_names_the_pose_and_field(tmp_path, capsys, edit, fi
     err = capsys.readouterr().err
     assert f"field '{field}'" in err and words in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "r").exists()
+
+
+def test_the_plan_table_says_what_the_speed_limit_caps(tmp_path, capsys, monkeypatch):
+    """"max speed 250 mm/s linear" read as a cap on the flange, which joint moves exceed (0.33
+    m/s measured by an outside audit): the table says the sensor is what is capped."""
+    monkeypatch.setenv("COLUMNS", "250")              # the table's row on one line
+    cell = make_cell(tmp_path, {"limits": {"sensor_speed_m_s": 0.08}})
+    main(["calibrate", "--config", str(cell), "--dry-run", "--out", str(tmp_path / "r")])
+    out = " ".join(capsys.readouterr().out.split())
+    assert "the sensor at most 80 mm/s (the flange may be faster on joint moves)" in out
