@@ -1,8 +1,8 @@
 """The plan file: one JSON object, the header then the plan's body (``Plan.to_dict``).
 
 ``{"format": "cellcal-plan", "version": 2, "cell": NAME, "fingerprint": "sha256:...",
-"purpose": "calibrate" | "verify", "settings": {field: value}, "home": pose, "poses": [pose...], "predicted_std": {...},
-"unobservable": [...], ...}`` (no ``purpose``: a calibration's); a pose
+"purpose": "calibrate" | "verify", "settings": {field: value}, "home": pose, "poses": [pose...],
+"predicted_std": {...}, "unobservable": [...], ...}`` (no ``purpose``: a calibration's); a pose
 is ``{"id", "flange": UR pose (m, rad), "q": joints (rad)}``. ``cellcal plan`` writes it,
 ``cellcal calibrate --plan FILE`` runs it, and every run keeps its plan beside its dataset
 (``DATASET.plan.json``) so that ``--resume`` visits the same poses. ``fingerprint`` is
@@ -90,14 +90,18 @@ def _what(v) -> str:
     return "missing" if v is None else f"{type(v).__name__} {str(v)[:40]!r}"
 
 
+def _named(home, poses) -> list:
+    """[(``home`` / ``poses[k]``: the field's name in the file, the pose)...]."""
+    return [("home", home)] + [(f"poses[{k}]", p) for k, p in enumerate(poses)]
+
+
 def _check_poses(path: str, data: dict) -> None:
     """The home and every pose a dict with an ``id``, a ``flange`` UR pose (6 numbers: m, rad)
     and optional ``q`` (6 joint angles, rad): a ``ConfigError`` naming the pose and field."""
     poses = data.get("poses")
     if not isinstance(poses, list):
         raise ConfigError(path, "poses", "missing or not a list of poses")
-    for where, pose in [("home", data.get("home"))] + [(f"poses[{k}]", p)
-                                                       for k, p in enumerate(poses)]:
+    for where, pose in _named(data.get("home"), poses):
         if not isinstance(pose, dict):
             raise ConfigError(path, where, "missing or not a pose object")
         pid = pose.get("id")
@@ -186,8 +190,7 @@ def _check_joints_give_flange(path: str, plan: Plan, cell) -> None:
     from cellcal.kinematics import UrArm  # noqa: PLC0415
 
     arm = UrArm(cell.robot.model)
-    for where, pose in [("home", plan.home)] + [(f"poses[{k}]", p)
-                                               for k, p in enumerate(plan.poses)]:
+    for where, pose in _named(plan.home, plan.poses):
         if pose.q is None:
             continue
         dt, dr = arm.fk(pose.q).distance_to(pose.T_base_flange)

@@ -163,18 +163,20 @@ def _pose_subset_candidates(problem: Problem, batch: Batch, state0: State,
     rows = len(batch.A_R)
     if rows < 8:
         return []
-    r0 = np.where(batch.mask, np.abs(residuals(batch, state0)), 0.0).max(axis=1)
-    order = np.argsort(r0)
-    subsets = [] if small else [np.sort(order[:rows - k])
-                                for k in range(1, int(SUBSET_TRIM * rows) + 1)]
+    subsets = []
+    if small:
+        size, tries = problem.n_params + SMALL_EXTRA, SMALL_TRIES
+    else:
+        r0 = np.where(batch.mask, np.abs(residuals(batch, state0)), 0.0).max(axis=1)
+        order = np.argsort(r0)
+        subsets = [np.sort(order[:rows - k]) for k in range(1, int(SUBSET_TRIM * rows) + 1)]
+        size, tries = max((rows + 1) // 2, problem.n_params + 2), SUBSET_TRIES
     rng = np.random.default_rng(0)
-    half = problem.n_params + SMALL_EXTRA if small else \
-        max((rows + 1) // 2, problem.n_params + 2)
-    # the halves drawn over the poses in the order of their flange positions, not the file's:
-    # with the lines shuffled the result moved by up to 0.02 of its one-sigma
+    # drawn over the poses in the order of their flange positions, not the file's: with the
+    # lines shuffled the result moved by up to 0.02 of its one-sigma
     canon = np.lexsort(batch.A_t.T[::-1])
-    subsets += [np.sort(canon[rng.choice(rows, size=half, replace=False)])
-                for _ in range(SMALL_TRIES if small else SUBSET_TRIES) if half < rows]
+    subsets += [np.sort(canon[rng.choice(rows, size=size, replace=False)])
+                for _ in range(tries) if size < rows]
     out = []
     for idx in subsets:
         part = local_fit(problem, batch.subset(idx), state0, noise, True, 30, search=True)
@@ -282,9 +284,8 @@ def _solve(dataset: Dataset, method: str, noise: NoiseModel | None, global_start
         if problem.sensor_kind == "point":
             cands += _pose_subset_candidates(problem, look, state0, search)
             score_all(cands, look)
-            # the poses explained worst, judged again under the best fit so far: under a far
-            # first guess they need not be the wild readings (with 8 of 40 wild, no start had
-            # left them all out, and the result was 4-5 one-sigma off)
+            # small subsets from the best fit so far: with 8 of 40 readings wild no half left
+            # them all out, and the result was 4-5 one-sigma off
             start = min(cands, key=lambda c: c.score).fit.state
             cands += _pose_subset_candidates(problem, look, start, search, small=True)
         score_all(cands, look)

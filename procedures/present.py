@@ -18,6 +18,7 @@ from cellcal import frames, tour
 from cellcal.config import CellConfig, TolerancesConfig
 from cellcal.formatting import deg, mm
 from cellcal.geometry import Pose
+from cellcal.paths import PathRules
 from cellcal.planning import Plan
 
 
@@ -59,7 +60,7 @@ def plan_table(plan: Plan, cell: CellConfig, title: str = "Plan") -> Table:
         t.add_row("time of the run", tour.plan_time(
             plan.home.q, np.array(qs), lim.joint_speed_rad_s, lim.joint_accel_rad_s2,
             cell.robot.settle_packets, cell.sensor.averaging).text())
-    sensor = lim.sensor_speed_m_s if lim.sensor_speed_m_s is not None else lim.speed_m_s
+    sensor = PathRules.from_limits(lim).sensor_speed_m_s
     t.add_row("max speed", f"{lim.speed_m_s * 1000:.0f} mm/s linear, "
                            f"{np.degrees(lim.joint_speed_rad_s):.0f} deg/s per joint, the "
                            f"sensor at most {sensor * 1000:.0f} mm/s (the flange may be faster "

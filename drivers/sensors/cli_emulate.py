@@ -7,6 +7,7 @@ SIGTERM. Faults are drawn at random: ``--fault garbage:0.1 --fault timeout:0.05`
 
 from __future__ import annotations
 
+import math
 import signal
 import sys
 import threading
@@ -51,7 +52,8 @@ def run_emulate(args) -> int:
         # a profile whose readings start inside its range (a profiler's centred coordinates)
         # reads below 0 too
         lowest = min(profile.range_m[0], 0.0)
-        if not lowest <= args.distance_m < float("inf") or args.distance_m == 0.0 == lowest:
+        d = args.distance_m
+        if not (math.isfinite(d) and (d > 0.0 if lowest == 0.0 else d >= lowest)):
             return _refuse(f"--distance-m {args.distance_m:g}: a finite distance "
                            + ("above 0 m" if lowest == 0.0 else f"from {lowest:g} m") +
                            f" (the profile's range is {profile.range_m[0]:g}..."

@@ -61,8 +61,6 @@ def _why_not(transport: str, port: str, timeout_s: float) -> str:
             socket.create_connection(split_host_port(port), timeout=timeout_s).close()
         else:
             serial.serial_for_url(port, timeout=timeout_s).close()
-    except ConnectionLost as e:
-        return str(e).split(": ", 1)[-1]
     except (OSError, serial.SerialException, ValueError) as e:
         return getattr(e, "strerror", None) or str(e) or type(e).__name__
     return "it answered a second attempt: a flaky link?"

@@ -18,6 +18,7 @@ import os
 import termios
 import time
 from typing import Callable
+from urllib.parse import urlsplit
 
 import numpy as np
 import serial
@@ -31,6 +32,13 @@ from cellcal.drivers.sensors.framing import AsciiFramer, BinaryFramer, Profiler2
 from cellcal.drivers.sensors.profile import (AsciiProtocol, BinaryProtocol, MEStreamProtocol,
                                              SensorProfile, check_device_id)
 from cellcal.errors import ConnectionLost, DeviceErrorReply, DeviceTimeout
+
+
+def _has_port(url: str) -> bool:
+    try:
+        return urlsplit(url).port is not None
+    except ValueError:            # not a number: pyserial says so itself
+        return True
 
 
 class SerialSensor:
@@ -80,8 +88,7 @@ class SerialSensor:
         if os.path.realpath(self.port).startswith("/dev/pts/"):
             # a pseudo-terminal (an emulator) has no line framing and refuses 7-bit settings
             framing = dict(bytesize=8, parity="N", stopbits=1)
-        if self.port.startswith(("socket://", "rfc2217://")) and \
-                not self.port.split("://", 1)[1].rpartition(":")[2].split("?")[0].isdigit():
+        if urlsplit(self.port).scheme in ("socket", "rfc2217") and not _has_port(self.port):
             raise ConnectionLost(self.name, "a network serial port is socket://host:port (or "
                                             "rfc2217://host:port): the port number is missing")
         try:

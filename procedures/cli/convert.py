@@ -14,6 +14,7 @@ rotation (sheared, scaled, a reflection). Nothing that is not finite is ever pri
 
 from __future__ import annotations
 
+import math
 import re
 
 from cellcal.errors import UsageError
@@ -50,15 +51,6 @@ def register(subparsers) -> None:
     p.set_defaults(handler=run)
 
 
-def _length(v) -> float:
-    """The Euclidean length of ``v`` (finite), without overflow for values near 1e308."""
-    import numpy as np  # noqa: PLC0415
-
-    v = np.asarray(v, dtype=float)
-    m = float(np.max(np.abs(v)))
-    return 0.0 if m == 0.0 else m * float(np.linalg.norm(v / m))
-
-
 def _check_matrix(T) -> None:
     """A ``UsageError`` unless ``T`` (4x4) is homogeneous and its rotation part a rotation up to
     ``MATRIX_TOL`` (its sign, a reflection, is left to ``Pose.from_matrix``)."""
@@ -90,14 +82,15 @@ def parse(args):
         v = np.array(v, dtype=float)
         if not np.all(np.isfinite(v)):
             raise UsageError(f"--{name}: numbers must be finite")
-        position = v[[3, 7, 11]] if name == "matrix" else v[:3]
-        if name in _METRES and _length(position) > REACH_M:
-            raise UsageError(f"--{name}: a position {_length(position):g} m from the origin "
+        reach = math.hypot(*(v[[3, 7, 11]] if name == "matrix" else v[:3]))   # no overflow
+        if name in _METRES and reach > REACH_M:
+            raise UsageError(f"--{name}: a position {reach:g} m from the origin "
                              f"(beyond any robot's reach, more than {REACH_M:g} m): millimetres "
                              "given? positions are in metres")
-        if name == "ur" and _length(v[3:]) > TWO_PI:
+        turn = math.hypot(*v[3:6])
+        if name == "ur" and turn > TWO_PI:
             # any rotation is one of at most pi: beyond 2 pi is no rotation vector in radians
-            raise UsageError(f"--ur: a rotation vector {_length(v[3:]):g} long (more than 2 pi; "
+            raise UsageError(f"--ur: a rotation vector {turn:g} long (more than 2 pi; "
                              "any rotation is one at most pi long): degrees given? a UR "
                              "rotation vector is in radians")
         try:
@@ -107,11 +100,7 @@ def parse(args):
                 return Pose.from_kuka(v)
             if name == "abb":
                 q = v[3:]
-                with np.errstate(over="ignore"):
-                    n = float(np.linalg.norm(q))
-                if not np.isfinite(n):   # finite numbers near 1e308: scaled first
-                    q = q / np.max(np.abs(q))
-                    n = float(np.linalg.norm(q))
+                n = math.hypot(*q)       # finite for numbers near 1e308 too
                 if n < 1e-9:
                     raise UsageError("--abb: the quaternion must not be zero")
                 return Pose.from_abb(v[:3], q / n)
