@@ -227,3 +227,33 @@ def test_od_mini_codes_and_request_checksum():
     assert set(p.protocol.codes) == {"0x02", "0x04", "0x05", "0x06", "0x07"}
     assert "BCC" in p.protocol.codes["0x04"] and "command" in p.protocol.codes["0x05"]
     assert np.isclose(p.protocol.unit_m, 1e-6)
+
+
+def test_optoncdt1420_measuring_range_is_the_manuals_643_to_64877():
+    """Manual §7.5.2.1 p.65: d [mm] = (102/65520 x - 1) MR / 100, and x in [643, 64877] is the
+    measuring range (below and above: the start and end reserves). The expected distances are
+    worked out here from that formula (ILD1420-10: SMR 20 mm, MR 10 mm); a reading in a reserve
+    is no point, one inside is kept."""
+    from cellcal.drivers.sensors.decode import decode_me_value, in_range
+    p = load_profile("me-optoncdt1420")
+
+    def mm(x):
+        return 20.0 + (102.0 / 65520.0 * x - 1.0) * 10.0 / 100.0
+
+    for x, kept in ((0, False), (600, False), (643, True), (32760, True), (64877, True),
+                    (64950, False), (65520, False)):
+        pts, dropped = in_range(p, decode_me_value(p, x))
+        assert (len(pts) == 1) is kept and dropped == (not kept), x
+        if kept:
+            assert pts[0, 2] * 1000 == pytest.approx(mm(x), abs=1e-9)
+
+
+def test_keyence_asked_for_an_amplifier_the_reply_lacks():
+    """sensor-protocols.md (DL-RS1A): M0 answers one field per amplifier, `M0,+01.234,-00.567`
+    for two. Amplifier 3 of that reply is no number of a field that is not there."""
+    p = load_profile("keyence-il-dlrs1a")
+    # amplifier 2 reads the second field (-0.567 mm from the head's reference distance)
+    z = decode_ascii_line(p, "M0,+01.234,-00.567", 2)[0, 2]
+    assert z == pytest.approx(p.zero_offset_m + p.direction * -0.000567, abs=1e-9)
+    with pytest.raises(BadFrame, match=r"has 2 field\(s\), no field 3"):
+        decode_ascii_line(p, "M0,+01.234,-00.567", 3)
