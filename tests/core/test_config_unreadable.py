@@ -74,22 +74,10 @@ def test_the_loader_names_the_file_and_line_not_utf8(tmp_path):
     assert config.load_cell(CELL).name
 
 
-@pytest.mark.skipif(os.name != "posix" or os.geteuid() == 0,
-                    reason="root reads a file whatever its mode")
-def test_a_cell_file_without_read_permission(tmp_path, capsys):
-    path = tmp_path / "cell.yaml"
-    shutil.copy(CELL, path)
-    path.chmod(0)
-    try:
-        rc = main(["plan", "--config", str(path)])
-    finally:
-        path.chmod(0o644)
-    line = _one_error_line(capsys.readouterr().err, path)
-    assert rc == 2 and "cannot read: Permission denied" in line
-
-
 @pytest.mark.parametrize("code", [errno.EACCES, errno.EIO, errno.ENAMETOOLONG])
 def test_any_oserror_opening_the_cell_file(tmp_path, capsys, monkeypatch, code):
+    """Permission denied among them, raised by the loader's ``open`` (a real ``chmod 000``
+    proves nothing where the tests run as root, who reads any file)."""
     path = tmp_path / "cell.yaml"
     shutil.copy(CELL, path)
 
