@@ -25,6 +25,7 @@ from cellcal.config import load_cell
 from cellcal.procedures import drivers_factory  # noqa: F401 (registers the profile check)
 from cellcal.errors import ConfigError, UsageError
 from cellcal.kinematics import UrArm
+from cellcal.drivers.sensors.cell_check import centred_range
 from cellcal.procedures.ui import Ui
 
 #: first guess of the sensor on the flange when nothing better is known: on the flange axis (m)
@@ -49,21 +50,12 @@ def _yaml_str(v: str) -> str:
 
 
 def check_profile_range(profile) -> None:
-    """A profile whose readings are measured from a zero inside its measuring range (``range_m``
-    starting below 0: a profiler's coordinates centred on its range) cannot give a cell's
-    ``sensor.range_m``, the depth from the sensor's origin: a ``ConfigError`` saying what to
-    do, raised before any device is touched."""
-    near, far = profile.range_m
-    if near >= 0:
-        return
-    raise ConfigError(
-        f"profile {profile.name}", "range_m",
-        f"[{near:g}, {far:g}] m: this sensor's readings are measured from a zero inside its "
-        "measuring range, and a cell's sensor frame starts at the sensor (sensor.range_m is "
-        "the depth from it, 0 <= near < far). Copy the profile, set zero_offset_m to the "
-        "distance from the sensor to the zero of its readings (data sheet: the clearance "
-        "distance plus half the measuring range) and range_m to the depths that gives, then "
-        "run init again with --profile COPY.yaml")
+    """A profile that cannot give a cell's ``sensor.range_m`` (``centred_range``): a
+    ``ConfigError`` saying what to do, raised before any device is touched."""
+    centred = centred_range(profile)
+    if centred:
+        raise ConfigError(f"profile {profile.name}", "range_m",
+                          f"{centred}, then run init again with --profile COPY.yaml")
 
 
 def _reserve(out: str) -> str:

@@ -7,7 +7,8 @@ C`` (mm, deg), ``--abb x y z q1 q2 q3 q4`` (mm, quaternion w x y z), ``--rpy x y
 Every number may be negative in any float syntax (``-1.2e-16``, as ``--json`` prints them), so
 the command's own output can be fed back. Input no pose can have is refused with the option and
 the likely slip (exit 2, as every bad option): a number that is not finite; a position in metres
-beyond any robot's reach (``REACH_M``: millimetres given?); a UR rotation vector longer than 2 pi
+beyond any robot's reach (``REACH_M``: millimetres given?), or in millimetres beyond it;
+a UR rotation vector longer than 2 pi
 (degrees given?); a ``--matrix`` whose bottom row is not 0 0 0 1 or whose rotation part is not a
 rotation (sheared, scaled, a reflection). Nothing that is not finite is ever printed.
 """
@@ -87,6 +88,10 @@ def parse(args):
             raise UsageError(f"--{name}: a position {reach:g} m from the origin "
                              f"(beyond any robot's reach, more than {REACH_M:g} m): millimetres "
                              "given? positions are in metres")
+        if name not in _METRES and reach > REACH_M * 1000.0:
+            raise UsageError(f"--{name}: a position {reach:g} mm from the origin "
+                             f"(beyond any robot's reach, more than {REACH_M * 1000:g} mm): "
+                             "micrometres given? positions are in millimetres")
         turn = math.hypot(*v[3:6])
         if name == "ur" and turn > TWO_PI:
             # any rotation is one of at most pi: beyond 2 pi is no rotation vector in radians

@@ -295,3 +295,14 @@ def test_the_abb_row_names_its_quaternion_order(capsys):
     """rich read "[q1..q4]" as markup and dropped it: the row said "rot" and no order."""
     assert main(["convert", "--ur", "0.1", "0.2", "0.3", "0", "0", "0"]) == 0
     assert "ABB trans (mm), rot [q1..q4]" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("option, values", [
+    ("kuka", ["1e6", "0", "0", "0", "0", "0"]),
+    ("abb", ["0", "0", "-1e300", "1", "0", "0", "0"]),
+])
+def test_millimetre_positions_beyond_any_reach_refused(capsys, option, values):
+    # a 1000 km (or 1e297 m) tool frame had been printed in every convention with exit 0
+    err = refused(capsys, f"--{option}", *values, option=option)
+    assert "beyond any robot's reach, more than 10000 mm" in err
+    assert "positions are in millimetres" in err

@@ -250,8 +250,8 @@ def test_home_that_sees_nothing_stops_with_a_message(tmp_path):
 
 def test_dry_run_of_a_hardware_cell(tmp_path):
     cell = make_cell(tmp_path, {"robot": {"driver": "ur", "host": free_loopback_host()},
-                                "sensor": {"driver": "serial", "profile": "sick-profiler2",
-                                           "port": "/dev/does-not-exist"}})
+                                "sensor": {"driver": "modbus", "profile": "modbus-tcp-stripe",
+                                           "port": "127.0.0.1:9", "points": 16}})
     before = cell.read_text()
     rc = main(["calibrate", "--config", str(cell), "--yes", "--dry-run",
                "--out", str(tmp_path / "r")])

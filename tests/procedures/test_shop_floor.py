@@ -226,6 +226,10 @@ def _write(folder: Path, change) -> Path:
      "field 'sensor.driver': 'modbus', but the profile sick-profiler2 talks serial"),
     (lambda d: d["sensor"].__setitem__("points", 20),
      "field 'sensor.points': 20, but the profile modbus-tcp-stripe delivers 16 points"),
+    # a profiler measuring from the middle of its range: the planner's depths would be wrong
+    (lambda d: d["sensor"].update(profile="gocator-modbus", points=8),
+     "field 'sensor.profile': 'gocator-modbus': the profile's range_m is [-0.5, 0.5] m: this "
+     "sensor's readings are measured from a zero inside its measuring range"),
 ])
 def test_plan_time_config_checks(tmp_path, capsys, change, expected):
     path = _write(tmp_path, change)
