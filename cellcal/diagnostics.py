@@ -231,9 +231,12 @@ def _disagreement(res) -> None:
             f"the residuals are not explained by the noise model (the leave-one-pose-out "
             f"one-sigma is up to {hi:.1f} times the model's): expect systematic robot error"
             f"{size}; tolerances are judged on the larger figure")
-    elif min(ratios) < 0.5 and len(res.residuals_per_pose) >= 8:
+    elif hi < 0.5 and len(res.residuals_per_pose) >= 8:
+        # in every component: a pessimistic model makes them all too large, while one
+        # component below half is common by chance with 8-20 poses (and in a third to two
+        # thirds of 8-10-pose sets whose header stated the true noise; an outside audit)
         res.warnings.append("the leave-one-pose-out one-sigma is below half the model's in "
-                            "some component: the noise model may be pessimistic")
+                            "every component: the noise model may be pessimistic")
 
 
 ROBOT_LIMIT_M = 0.002               # a per-pose robot error beyond these (a UR repeats to

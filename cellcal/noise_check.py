@@ -25,13 +25,15 @@ from cellcal import gls
 from cellcal.formatting import deg, mm
 from cellcal.local_fit import LocalFit, inlier_grams
 from cellcal.model import Batch, Problem
-from cellcal.noise import NoiseModel
+from cellcal.noise import (DEFAULT_ROBOT_ORIENTATION_RAD, DEFAULT_ROBOT_POSITION_M,
+                           NoiseModel)
 
 NOISE_Z = 3.5       # a component this many standard errors ...
 NOISE_FACTOR = 1.5  # ... and this factor (one-sigma) from its statement disagrees
 LOST_SHARE = 0.01   # a statement under which this share of the estimate's inliers is rejected
 MIN_TAIL_DOF = 1.0  # a ratio on fewer degrees of freedom is judged in the plain form
 MIN_NOISE_DOF = 5.0  # an estimate on fewer degrees of freedom: its one-sigma is in doubt
+TYPICAL_ROBOT = (DEFAULT_ROBOT_POSITION_M, DEFAULT_ROBOT_ORIENTATION_RAD)   # m, rad: a UR's
 WARNINGS = ("the header's noise", "the noise is estimated from")   # how the sentences begin
 COMPONENTS = ("sensor", "robot_position", "robot_orientation")
 _ATTRS = ("sensor_m", "robot_position_m", "robot_orientation_rad")
@@ -238,14 +240,15 @@ def _upper_normal_quantile(p: float) -> float:
     return z
 
 
-def estimate_degrees_of_freedom(problem: Problem, batch: Batch, fit: LocalFit) -> float:
+def estimate_degrees_of_freedom(problem: Problem, batch: Batch, fit: LocalFit,
+                                at: NoiseModel | None = None) -> float:
     """The degrees of freedom behind ``fit``'s noise estimate: its robot position variance's
-    (Satterthwaite, ``2 theta^2 / var(theta)`` with the variance at the estimate), or, where
-    the data estimate one common scale (one point a pose), the residuals' less the
+    (Satterthwaite, ``2 theta^2 / var(theta)`` with the variance at the estimate, or at ``at``),
+    or, where the data estimate one common scale (one point a pose), the residuals' less the
     parameters."""
-    noise = fit.noise
+    noise = at or fit.noise
     lin = fit.linearization(problem, batch)
-    Z1, counts = inlier_grams(batch, lin, noise)
+    Z1, counts = inlier_grams(batch, lin, fit.noise)
     split = gls.minque_step(Z1, counts, lin.P, noise)
     if split is None or not np.isfinite(split[1][0]) or not np.isfinite(split[1][1]) \
             or split[1][1] <= 0:
@@ -253,11 +256,42 @@ def estimate_degrees_of_freedom(problem: Problem, batch: Batch, fit: LocalFit) -
     return float(2.0 * noise.robot_position_m ** 4 / split[1][1] ** 2)
 
 
-def few_degrees_warning(n_poses: int, dof: float | None) -> str | None:
+def typical_arm_floor(problem: Problem, batch: Batch, fit: LocalFit,
+                      dof: float) -> tuple[NoiseModel, float] | None:
+    """(``fit``'s noise with at least a typical arm's robot part, ``TYPICAL_ROBOT``, the
+    degrees of freedom that arm's would be estimated with here) when the estimate rests on
+    fewer than ``MIN_NOISE_DOF`` (``dof``), is below that arm's, and the data cannot tell that
+    arm's either; else None. A point sensor's robot part is a floor of its own (one reading a
+    pose). With 6 poses of a stripe a robot part estimated as none (81 degrees of freedom were
+    reported: the points' less the parameters) or near none left the one-sigma to the sensor's
+    noise alone, 4-10 times too small."""
+    n = fit.noise
+    # (a robot part of none has no Satterthwaite figure of its own: ``dof`` is then the
+    # points' less the parameters, which says nothing of it)
+    if problem.sensor_kind == "point" or (dof >= MIN_NOISE_DOF and not n.plain):
+        return None
+    floor = NoiseModel(n.sensor_m, max(n.robot_position_m, TYPICAL_ROBOT[0]),
+                       max(n.robot_orientation_rad, TYPICAL_ROBOT[1]))
+    if floor == n:
+        return None
+    dof_floor = estimate_degrees_of_freedom(problem, batch, fit, at=floor)
+    return (floor, dof_floor) if dof_floor < MIN_NOISE_DOF else None
+
+
+def few_degrees_warning(n_poses: int, dof: float | None,
+                        floored: bool = False) -> str | None:
     """The sentence for a noise estimated on fewer than ``MIN_NOISE_DOF`` degrees of freedom
-    (None otherwise)."""
+    (None otherwise); ``floored``: the robot's part was raised to a typical arm's
+    (``typical_arm_floor``)."""
     if dof is None or dof >= MIN_NOISE_DOF:
         return None
-    return (f"{WARNINGS[1]} {n_poses} poses with about {dof:.1f} degrees of freedom: the "
-            "one-sigma may be several times too small; state the robot's and the sensor's "
-            "noise in the header (their data sheets) or record more poses")
+    if floored:
+        said = (f"{WARNINGS[1]} {n_poses} poses, and the robot's part came out below a typical "
+                f"arm's ({TYPICAL_ROBOT[0] * 1e3:.2f} mm / {np.degrees(TYPICAL_ROBOT[1]):.4f} "
+                f"deg), which they cannot tell apart (about {dof:.1f} degrees of freedom): the "
+                "result is weighted and its one-sigma given under at least that arm's noise, "
+                "which holds only if the arm is no worse")
+    else:
+        said = f"{WARNINGS[1]} {n_poses} poses with about {dof:.1f} degrees of freedom"
+    return (f"{said}: the one-sigma may be several times too small; state the robot's and "
+            "the sensor's noise in the header (their data sheets) or record more poses")

@@ -27,7 +27,7 @@ from cellcal.local_fit import LocalFit, converged_or_start, local_fit, reestimat
 from cellcal.model import Batch, Problem, State, residuals
 from cellcal.noise import NoiseModel
 from cellcal.noise_check import (check_stated, estimate_degrees_of_freedom,
-                                  few_degrees_warning)
+                                  few_degrees_warning, typical_arm_floor)
 from cellcal.pose_screen import far_poses, repeated_poses, report_screened, unit_slip
 from cellcal.refine import refine_and_judge
 from cellcal.references import Sphere
@@ -294,6 +294,7 @@ def _solve(dataset: Dataset, method: str, noise: NoiseModel | None, global_start
     # the weights are chosen on the subsample, then the chosen fit is polished on all points
     fits = {}
     check = dof = None
+    floored = False
     if fixed:
         fits["given"] = best.fit if single else \
             local_fit(problem, sub, best.fit.state, prior, False, loss0="tukey")
@@ -331,6 +332,13 @@ def _solve(dataset: Dataset, method: str, noise: NoiseModel | None, global_start
                     fits["model"] = as_stated
             if check is None or not check.agrees:
                 dof = estimate_degrees_of_freedom(problem, sub, fits["model"])
+                floor = typical_arm_floor(problem, sub, fits["model"], dof)
+                if floor is not None:
+                    # weighted and judged under at least a typical arm's robot noise
+                    floored, (typical, dof) = True, floor
+                    fits["model"] = converged_or_start(problem, sub, local_fit(
+                        problem, sub, fits["model"].state, typical, False, max_iter=40,
+                        loss0="tukey"), fits["model"], typical, False)
     res = refine_and_judge(problem, batch, sub, dataset, fits, weights, empirical, check,
                            used_global, state0)
     if not fixed:                       # the noise the fits estimated: the model's, the chosen
@@ -341,7 +349,7 @@ def _solve(dataset: Dataset, method: str, noise: NoiseModel | None, global_start
         res.warnings.append("the header's noise says the sensor is exact (noise.sensor: 0), "
                             "which no sensor is: it is not used, the noise is estimated from "
                             "the residuals")
-    few = few_degrees_warning(len(dataset.samples), dof)
+    few = few_degrees_warning(len(dataset.samples), dof, floored)
     if few:
         res.warnings.append(few)
     hold_pure_rotations(res, state0)

@@ -71,6 +71,30 @@ def test_few_poses_without_a_statement_say_the_one_sigma_is_uncertain():
     assert not any("noise is estimated" in w for w in many.warnings)
 
 
+def test_six_poses_whose_robot_noise_comes_out_as_none_keep_an_honest_one_sigma():
+    # six poses of a stripe without a statement: the robot's part came out as none or near
+    # none in some seeds, 81 "degrees of freedom" were reported (the points' less the
+    # parameters) and no warning given, and the one-sigma, from the sensor's noise alone, was
+    # 4-13 times too small (an outside audit; here 6 % of the components beyond 3 sigma)
+    zs, floored = [], 0
+    for seed in range(30):
+        ds = make_dataset(kind="stripe", n_poses=6, seed=seed, header_noise=False)
+        res = solve(ds)
+        assert res.exit_code in (0, 3)
+        err = pose_error(ds, res.sensor_pose)[2]
+        sd = [np.nan if v is None else v for v in res.std_position_larger +
+              res.std_orientation_larger]
+        zs.append(err / np.array(sd, dtype=float))
+        if any("came out below a typical arm's" in w for w in res.warnings):
+            floored += 1
+            assert res.noise_dof < 5
+            assert res.model_noise.robot_position_m >= 3e-5
+    zs = np.array(zs)
+    assert floored >= 5
+    assert np.nanmax(np.abs(zs)) < 4.0, np.nanmax(np.abs(zs))
+    assert np.all(np.sqrt(np.nanmean(zs ** 2, axis=0)) < 1.4), np.sqrt(np.nanmean(zs ** 2, 0))
+
+
 def test_an_optimistic_orientation_statement_is_named():
     # sensor and robot position stated right, the robot's orientation 10 times too small: the
     # total check passed it before (a ratio of 10 unsaid)
@@ -214,3 +238,14 @@ def test_a_far_pessimistic_statement_does_not_lose_the_robot_noise(factor):
         assert res.model_noise.robot_position_m == pytest.approx(
             free.model_noise.robot_position_m, rel=0.05)
         assert res.std_position_larger == pytest.approx(free.std_position_larger, rel=0.05)
+
+
+def test_a_true_statement_is_not_called_pessimistic_by_the_jackknife():
+    # the leave-one-pose-out one-sigma below half the model's in some component said "the
+    # noise model may be pessimistic" in 10 of 20 ten-pose sets and 4 of 20 twenty-pose sets
+    # whose header stated the true noise (an outside audit): one component is below half by
+    # chance with few poses; a pessimistic model puts every component there
+    said = sum(any("may be pessimistic" in w for w in solve(
+        make_dataset(kind="stripe", n_poses=n, seed=seed)).warnings)
+        for n in (10, 20) for seed in range(20))
+    assert said <= 2, said
