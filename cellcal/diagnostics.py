@@ -129,8 +129,9 @@ def finish_diagnostics(res, problem: Problem, batch: Batch, n_total: int, shapes
                                       and res.rejected_share > UNDETERMINED_CLUTTER):
         why = f"limit {limit:.0%}" if res.rejected_share > limit else \
             "and what is left determines none of the sensor pose"
-        res.clutter = (f"mostly clutter: {res.rejected_share:.0%} of the points are not on the "
-                       f"reference ({why}); aim the sensor at the reference")
+        res.clutter = (f"mostly clutter: {_share(res.rejected_share, limit)} of the points are "
+                       f"not on the reference ({why}); aim the sensor at the reference and let "
+                       "it fill more of the view (closer, or the view cropped to it)")
         res.warnings.append(res.clutter)
         # no one-sigma for a pose fitted to clutter, nor a noise estimated from its fit: a
         # number there would be trusted (a robot noise of 66 m was printed)
@@ -201,10 +202,23 @@ def _undetermined(res, batch: Batch) -> None:
                 f"all {n} poses with points are the same flange pose (within "
                 f"{SAME_POSE_M * 1e3:.1f} mm / {np.degrees(SAME_POSE_RAD):.2f} deg): a "
                 "calibration needs poses that differ in position and orientation")
-    if res.determines_nothing:
+    if res.determines_nothing and not res.clutter:
         res.warnings.append("the data determine none of the sensor pose's six components: "
                             "the pose and the reference given are the first guess's, not a "
                             "result")
+    elif res.clutter:
+        res.warnings.append("no result: the pose and the reference given are the first "
+                            "guess's")
+
+
+def _share(share: float, limit: float) -> str:
+    """``share`` as a percentage, with up to two decimals where fewer would read as the
+    ``limit`` itself ("95% (limit 95%)")."""
+    for digits in (0, 1, 2):
+        text = f"{share:.{digits}%}"
+        if float(text[:-1]) != round(limit * 100, digits):
+            break
+    return text
 
 
 JACKKNIFE_POSES = 6       # fewer poses: the jackknife's disagreement names no robot error

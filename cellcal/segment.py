@@ -37,8 +37,12 @@ FIRST_THRESHOLD_M = 5e-4    # the RANSAC pass's threshold (before the inliers' s
 K_SIGMA = 5.0               # final threshold: this many robust sigma of the inliers
 EMPTY_POSE = "no points"    # the reason given for a pose the sensor gave nothing in
 MIN_SHARE = 0.10            # a shape with fewer than this share of the pose's points: not found
-MIN_SHARE_SURFACE = 0.05    # ... for a camera's plane or sphere patch (a surface, not a curve:
-                            # speckle and a background seldom fit one by chance)
+MIN_SHARE_SURFACE = 0.025   # ... for a camera's plane or sphere patch (a surface, not a curve:
+                            # speckle and a background seldom fit one by chance); half the
+                            # 5 % a camera's data must hold in all (at 5 % a sphere holding
+                            # 4.7 % of a pose's 1,813 points was left out, and a set with 5.2 %
+                            # on the sphere ended as mostly clutter; an outside audit)
+MIN_SURFACE_POINTS = 30     # ... and at least this many of its points (or half of them)
 MAX_THRESHOLD_FIRSTS = 4    # the refined inlier threshold: at most this many RANSAC thresholds
 
 
@@ -55,6 +59,11 @@ class PoseShape:
     params: dict = field(default_factory=dict)
     reason: str = ""
     distances: np.ndarray | None = None   # each point's distance from the shape (m)
+
+
+def min_share(shape: str) -> float:
+    """The smallest share of a pose's points a found ``shape`` holds."""
+    return MIN_SHARE_SURFACE if shape in ("plane", "sphere") else MIN_SHARE
 
 
 def _expected_shape(sensor_kind: str, reference_kind: str) -> str:
@@ -156,7 +165,14 @@ class _Model:
         # samples in heavy clutter than four points give (0.22^3 against 0.22^4)
         self.k = {"line": 2, "circle": 3, "plane": 3,
                   "sphere": 3 if (radius_known and radius) else 4}[shape]
-        self.min_share = MIN_SHARE_SURFACE if shape in ("plane", "sphere") else MIN_SHARE
+        self.min_share = min_share(shape)
+        # a surface also holds ``MIN_SURFACE_POINTS`` (or half the pose's points): speckle
+        # alone gave a best sphere of up to 14 of 600 points (2.3 %)
+        self.min_points = MIN_SURFACE_POINTS if shape in ("plane", "sphere") else 0
+
+    def needed(self, n: int) -> float:
+        """The inliers a found shape holds among a pose's ``n`` points, at least."""
+        return max(self.min_share * n, min(self.min_points, n / 2), self.k + 3)
 
     @property
     def max_radius(self) -> float | None:
@@ -425,7 +441,7 @@ def segment(samples, sensor_kind: str, reference, noise_floor_m: float | None = 
                                  reason=f"no {shape} found in its {n} points"))
             continue
         inl, sigma, params, dist = fit
-        if inl.sum() < max(model.min_share * n, model.k + 3):
+        if inl.sum() < model.needed(n):
             out.append(PoseShape(i, sid, shape, False, np.zeros(n, bool), sigma, params,
                                  reason=f"the best {shape} holds only {int(inl.sum())} of its "
                                         f"{n} points"))

@@ -65,10 +65,29 @@ def test_camera_sphere_in_front_of_a_background_plane(seed):
     assert np.all(within(ds, res) < 4.0)
 
 
+def test_camera_sphere_on_a_twentieth_of_the_view_is_solved_not_called_clutter():
+    """A 100 degree view: the sphere is 4-9 % of each pose's points, 94 % of all points are
+    not on it, under the camera's 95 % limit. With 5 % asked of each pose, 7 poses whose
+    sphere held 4-5 % were left out, their points counted as clutter, and the set ended as
+    mostly clutter (96 %, exit 5; an outside audit). A pose of speckle alone, whose best
+    sphere holds a few of its points by chance, is still left out."""
+    ds = add_background_cloud(make_dataset(kind="cloud", reference="sphere", n_poses=20,
+                                           seed=2), n_rays=1600, fov_deg=100.0, speckle=0.05)
+    rng = np.random.default_rng(0)
+    depth = rng.uniform(0.08, 0.4, 600)
+    speckle = np.column_stack([rng.uniform(-1, 1, (600, 2)) * depth[:, None], depth])
+    ds.samples.append(type(ds.samples[0])(ds.samples[0].flange, speckle, id="speckle"))
+    res = solve(ds)
+    assert res.exit_code == 0, res.clutter
+    assert [p["id"] for p in res.skipped_poses] == ["speckle"]
+    assert 0.9 < res.rejected_share < 0.95
+    assert np.all(within(ds, res) < 4.0)
+
+
 def test_camera_small_sphere_in_a_wide_view_keeps_every_pose():
     """A 50 degree view: the sphere is 15-20 % of each pose's points (some poses under 10 %),
     the rest background plane and speckle. Every pose's sphere is found (three-point samples,
-    as many as the share needs, a surface holding 5 % of a pose's points counts) and keeps its
+    as many as the share needs, a surface holding 2.5 % of a pose's points and 30 counts) and keeps its
     points: with four-point samples, 600 at most and 10 % asked, poses were left out."""
     ds = add_background_cloud(make_dataset(seed=0, kind="cloud", reference="sphere",
                                            n_points=100, n_poses=15, initial_error=(0.01, 5.0),
@@ -123,6 +142,18 @@ def test_all_clutter_is_exit_5_never_a_number():
         assert e.exit_code == 5 and "clutter" in str(e)
         return
     assert res.exit_code == 5 and "mostly clutter" in res.clutter
+
+
+def test_a_shape_on_too_small_a_share_of_every_pose_is_said_so():
+    # every pose shows its arc, on 7 % of its points: "no pose shows the expected circle"
+    # and "aim the sensor at the reference" were not true (an outside audit)
+    ds = add_clutter(make_dataset(seed=6, **SPHERE), 0.93, seed=4)
+    with pytest.raises(SolveError) as e:
+        solve(ds)
+    assert e.value.exit_code == 5
+    text = str(e.value)
+    assert "in no pose does the expected circle hold enough of the points" in text
+    assert "must hold at least 10.0% of them" in text and "fill more of the view" in text
 
 
 def test_clean_data_loses_no_point():
