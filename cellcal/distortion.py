@@ -165,13 +165,17 @@ def sensor_distortions(problem: Problem, batch: Batch, state: State, noise: Nois
 
 def _most_significant(cands: list, above: float, std_of):
     """The candidate of ``cands`` whose amplitude is the most one-sigmas beyond ``above``, or
-    None. Each one's one-sigma (``std``, and ``z``, set on it) is the jackknife's
-    ``std_of(index)`` (the model's when there is none), computed here only: the costly part."""
+    None. Each one's one-sigma (``std``, and ``z``, set on it) is the larger of the
+    jackknife's ``std_of(index)`` and the model's with the noise scaled to what the
+    distortion leaves of the residuals (the jackknife's alone, 2.7 times below the model's
+    with 15 poses, named a depth scale of -0.08 % at 8 sigma in clean data, an outside audit;
+    a real distortion takes its share out of the noise it was estimated with); computed here
+    only: the costly part."""
     best = None
     for c in cands:
         if "z" not in c:
             c["std_jackknife"] = std_of(c["_i"])
-            c["std"] = c["std_jackknife"] if c["std_jackknife"] > 0 else c["std_model"]
+            c["std"] = max(c["std_jackknife"], c["std_model"] * (1.0 - c["rms_explained"]))
             c["z"] = abs(c["amplitude"]) / c["std"] if c["std"] > 0 else 0.0
         if c["z"] > above and (best is None or c["z"] > best["z"]):
             best = c

@@ -99,3 +99,17 @@ def test_a_real_scale_that_moves_little_is_not_named_as_another():
     res = solve(_data(seed=2, tilt_deg=45.0, scale=(1.005, 1.0, 1.0)))
     assert all("sensor x" in d["name"] for d in res.sensor_distortions), \
         [(d["name"], d["amplitude"], d["z"]) for d in res.sensor_distortions]
+
+
+def test_a_distortion_is_judged_on_the_larger_of_its_one_sigmas():
+    """The amplitude's one-sigma is the larger of the jackknife's and the model's (its noise
+    scaled to what the distortion leaves): on the jackknife's alone, 2.7 times below the
+    model's with 15 poses, clean data were told of a depth scale at 8 sigma (an outside
+    audit); a distortion that takes most of the misfit away is judged on the noise it leaves."""
+    from cellcal.distortion import _most_significant
+    noise_alike = {"_i": 0, "amplitude": 8e-4, "std_model": 2.7e-4, "rms_explained": 0.01}
+    assert _most_significant([noise_alike], 5.0, lambda i: 1.0e-4) is None
+    assert noise_alike["std"] == pytest.approx(2.7e-4 * 0.99)
+    real = {"_i": 0, "amplitude": 0.026, "std_model": 5.6e-3, "rms_explained": 0.7}
+    assert _most_significant([real], 5.0, lambda i: 2.8e-3) is real
+    assert real["z"] == pytest.approx(0.026 / 2.8e-3)
