@@ -66,6 +66,12 @@ def min_share(shape: str) -> float:
     return MIN_SHARE_SURFACE if shape in ("plane", "sphere") else MIN_SHARE
 
 
+def needed_text(shape: str) -> str:
+    """What a found ``shape`` holds of a pose's points at least, in words."""
+    points = f" and {MIN_SURFACE_POINTS} points" if shape in ("plane", "sphere") else ""
+    return f"{min_share(shape):.1%} of them{points}"
+
+
 def _expected_shape(sensor_kind: str, reference_kind: str) -> str:
     if sensor_kind == "point":
         return "none"

@@ -33,7 +33,7 @@ from cellcal.refine import refine_and_judge
 from cellcal.references import Sphere
 from cellcal.result import SolveResult
 from cellcal.roebrock import solve_roebrock
-from cellcal.segment import MIN_SURFACE_POINTS, centre_sensor, min_share, segment
+from cellcal.segment import centre_sensor, needed_text, segment
 from cellcal.stats import median
 from cellcal.starts import global_candidates, sphere_centre_starts
 
@@ -94,8 +94,19 @@ def _in_a_fixed_order(samples: list[Sample]) -> list[Sample]:
     return out
 
 
-def _and_points(shape: str) -> str:
-    return f" and {MIN_SURFACE_POINTS} points" if shape in ("plane", "sphere") else ""
+def _nothing_found(dataset: Dataset, shapes, skipped) -> ClutterError:
+    """The error for a dataset none of whose poses keeps a point: where a best shape was found
+    on too small a share of a pose's points, that share and what to do."""
+    shape = shapes[0].shape if shapes else "surface"
+    small = [s for s in skipped if s.reason.startswith("the best")]
+    if not small:
+        return ClutterError(f"{dataset.path}: mostly clutter: no pose shows the expected "
+                            f"{shape} (all {len(skipped)} poses left out)")
+    return ClutterError(
+        f"{dataset.path}: mostly clutter: in no pose does the expected {shape} hold enough of "
+        f"the points (all {len(skipped)} poses left out; pose {small[0].id}: {small[0].reason}, "
+        f"and a pose's {shape} must hold at least {needed_text(shape)}): let the reference "
+        "fill more of the view (closer, or the view cropped to it)")
 
 
 def _screened_batch(samples: list[Sample], repeats: dict, header) -> tuple[Batch, dict]:
@@ -243,18 +254,7 @@ def _solve(dataset: Dataset, method: str, noise: NoiseModel | None, global_start
     n_total = (n_measured - n_repeated) * batch.per_point   # every measured point's residuals
     skipped = [s for s in (shapes or []) if not s.found]
     if batch.n_points == 0 or len(batch.A_R) == 0:
-        shape = shapes[0].shape if shapes else "surface"
-        small = [s for s in skipped if s.reason.startswith("the best")]
-        if small:
-            # a best shape in each pose, on too small a share of its points
-            raise ClutterError(
-                f"{dataset.path}: mostly clutter: in no pose does the expected {shape} hold "
-                f"enough of the points (all {len(skipped)} poses left out; pose {small[0].id}: "
-                f"{small[0].reason}, and a pose's {shape} must hold at least "
-                f"{min_share(shape):.1%} of them{_and_points(shape)}): let the reference fill "
-                "more of the view (closer, or the view cropped to it)")
-        raise ClutterError(f"{dataset.path}: mostly clutter: no pose shows the expected "
-                           f"{shape} (all {len(skipped)} poses left out)")
+        raise _nothing_found(dataset, shapes, skipped)
     state0 = State(header.initial, header.reference)
     per_pose = int(np.clip(START_TOTAL // max(len(batch.A_R), 1), 20, START_POINTS))
     sub = batch if batch.mask.shape[1] <= per_pose else \
