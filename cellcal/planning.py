@@ -432,11 +432,7 @@ def plan(cell: CellConfig, *, T_base_flange_home: Optional[Pose] = None, q_home=
     n_max = max_poses or cell.plan.poses
     accepted = len(pool.q)
     need = min(min_poses, n_max)
-    if accepted < need:
-        why = ", ".join(f"{k.replace('_', ' ')}: {v}" for k, v in pool.rejected.items() if v)
-        raise PlanError(f"too few reachable poses: {accepted} of {pool.generated} candidates "
-                        f"passed the checks, {need} needed (rejected - {why or 'none'}); "
-                        f"widen limits.workspace or reduce plan.tilt_deg / roll_deg / standoff_m")
+    check_pool(cell, pool, need)
     budget = cell.plan.time_budget_s if time_budget_s is None else time_budget_s
     chosen, obs, met = select_greedy(pool, targets_with_margin(cell, margin), n_max, criterion,
                                      min_poses=need, refine=refine and criterion == "D",
@@ -449,6 +445,24 @@ def plan(cell: CellConfig, *, T_base_flange_home: Optional[Pose] = None, q_home=
     return Plan(poses, list(obs.std_position), list(obs.std_orientation),
                 list(obs.unobservable), pool.rejected, pool.generated, accepted, criterion,
                 met, pool.home, obs)
+
+
+def check_pool(cell: CellConfig, pool, need: int) -> None:
+    """A ``PlanError`` when fewer than ``need`` of ``pool``'s candidates passed the checks:
+    the counts per check, and a home outside ``limits.workspace`` named."""
+    if len(pool.q) >= need:
+        return
+    why = ", ".join(f"{k.replace('_', ' ')}: {v}" for k, v in pool.rejected.items() if v)
+    box = cell.limits.workspace
+    t = pool.home.T_base_flange.t
+    home = ""
+    if np.any(t < np.array(box.min)) or np.any(t > np.array(box.max)):
+        home = (f"; the home pose itself is outside limits.workspace (the flange at "
+                f"[{t[0]:.3f}, {t[1]:.3f}, {t[2]:.3f}] m, the box {list(box.min)} to "
+                f"{list(box.max)})")
+    raise PlanError(f"too few reachable poses: {len(pool.q)} of {pool.generated} candidates "
+                    f"passed the checks, {need} needed (rejected - {why or 'none'}){home}; "
+                    "widen limits.workspace or reduce plan.tilt_deg / roll_deg / standoff_m")
 
 
 def plan_time(cell: CellConfig, p: Plan) -> tour.PlanTime:

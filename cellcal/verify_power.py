@@ -172,6 +172,8 @@ def verify_plan(cell: CellConfig, *, n_poses: Optional[int] = None,
                                T_base_flange_home=T_base_flange_home, q_home=q_home,
                                seed=cell.plan.seed + 1 if seed is None else seed,
                                hold=["reference"])
+    # (with fewer candidates than poses asked the growth below never ended: 100 % CPU)
+    planning.check_pool(cell, pool, n)
     H = _sensor_information(pool)
     t = cell.tolerances
     kind = cell.sensor.kind
@@ -185,8 +187,11 @@ def verify_plan(cell: CellConfig, *, n_poses: Optional[int] = None,
         m, rad = detect(cell)
         while not limit_of(chosen).meets(cell) and len(chosen) < n_max:
             lim0 = limit_of(chosen)
-            ratio = max(lim0.position_m / m, lim0.orientation_rad / rad)
-            n_next = min(n_max, max(len(chosen) + 1, int(np.ceil(len(chosen) * ratio ** 2))))
+            ratio = min(max(lim0.position_m / m, lim0.orientation_rad / rad), 1e3)
+            n_next = min(n_max, len(H), max(len(chosen) + 1,
+                                            int(np.ceil(len(chosen) * ratio ** 2))))
+            if n_next <= len(chosen):
+                break                   # every candidate taken: the plan says it falls short
             chosen = select_for_detection(H, cell, n_next)
         while len(chosen) > n and limit_of(
                 select_for_detection(H, cell, len(chosen) - 1)).meets(cell):

@@ -21,6 +21,7 @@ import yaml
 
 from cellcal.procedures.cli import main
 from cellcal.procedures.demo import pick_host
+from proc_helpers import make_cell
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "config" / "cells" / "emulated-stripe-plane.yaml"
@@ -309,3 +310,20 @@ def test_a_closed_pipe_is_no_traceback(tmp_path):
                        "| head -c 300", shell=True, capture_output=True, text=True, timeout=300,
                        cwd=tmp_path)
     assert len(r.stdout) == 300 and "Traceback" not in r.stderr
+
+
+def test_verify_with_a_workspace_that_leaves_no_plan_says_so(tmp_path):
+    """A workspace box that a home outside it leaves one candidate or none in: verify spun at
+    100 % CPU for good (one candidate, fewer than the poses asked) or ended in an
+    OverflowError traceback with exit 1, which reads as "the sensor moved" (an outside
+    audit). Now exit 2 with the counts and the home named, as plan and calibrate say."""
+    for top in (0.26, 0.30):
+        cell = make_cell(tmp_path, {"limits": {"workspace": {"max": [-0.15, 0.25, top]}}},
+                         filename=f"cell{top}.yaml")
+        r = subprocess.run([sys.executable, "-m", "cellcal.procedures.cli", "verify",
+                            "--config", str(cell), "--yes", "--dry-run",
+                            "--out", str(tmp_path / f"v{top}")],
+                           capture_output=True, text=True, timeout=120)
+        assert r.returncode == 2, r.stderr
+        assert "too few reachable poses" in r.stderr
+        assert "the home pose itself is outside limits.workspace" in r.stderr
