@@ -8,6 +8,8 @@ Units: m and rad.
 
 from __future__ import annotations
 
+import os
+
 from datetime import datetime
 from pathlib import Path
 from typing import Optional
@@ -38,6 +40,31 @@ def require_new(ds_path: Path, resumable: bool = True) -> None:
         raise ConfigError(str(ds_path), None, "a dataset is there already: choose another "
                           "--out folder" + (", or continue it with --resume" if resumable
                                             else ""))
+    check_creatable(Path(ds_path).parent)
+
+
+def check_creatable(folder: Path) -> None:
+    """A ``ConfigError`` naming ``folder`` when it cannot be created or written, said before
+    anything moves (it was a traceback after the run's approval); what this made to find out
+    is removed again."""
+    made = []
+    probe = folder / f".cellcal-write-check-{os.getpid()}"
+    try:
+        for d in reversed([folder, *folder.parents]):
+            if not d.exists():
+                d.mkdir()
+                made.append(d)
+        probe.touch()
+        probe.unlink()
+    except OSError as e:
+        raise ConfigError(str(folder), None, f"cannot write the run's folder here "
+                          f"({e.strerror}): choose another --out") from None
+    finally:
+        for d in reversed(made):
+            try:
+                d.rmdir()
+            except OSError:
+                pass
 
 
 def engine_for(cell: CellConfig, dev: Devices, writer: Optional[DatasetWriter], ui) -> Engine:

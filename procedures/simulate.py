@@ -11,7 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Optional
 
-from cellcal.errors import CellcalError, ConfigError
+from cellcal.errors import ConfigError
 from cellcal.planning import resolve_home
 from cellcal.procedures import run
 from cellcal.procedures.drivers_factory import open_sim
@@ -24,6 +24,7 @@ def simulate(cell, out: str | Path, seed: Optional[int] = None, ui=None) -> tupl
     out = Path(out)
     if out.exists():
         raise ConfigError(str(out), None, "already exists: choose another --out or remove it")
+    run.check_creatable(out.parent)
     plan = run.make_plan(cell, resolve_home(cell))
     dev = open_sim(cell, seed=seed)
     try:
@@ -31,8 +32,8 @@ def simulate(cell, out: str | Path, seed: Optional[int] = None, ui=None) -> tupl
         info = engine.run(check_devices(cell.sensor.timeout_s))
         try:
             writer = run.start_dataset(cell, dev, info, out, plan)
-        except OSError as e:
-            raise CellcalError(f"{out}: cannot create ({e.strerror})") from None
+        except OSError as e:        # (the folder was writable a moment ago)
+            raise ConfigError(str(out), None, f"cannot create ({e.strerror})") from None
         try:
             observers = [ui.progress(len(plan.poses))] if ui is not None else []
             run.engine_for(cell, dev, writer, ui).run(

@@ -327,3 +327,20 @@ def test_verify_with_a_workspace_that_leaves_no_plan_says_so(tmp_path):
         assert r.returncode == 2, r.stderr
         assert "too few reachable poses" in r.stderr
         assert "the home pose itself is outside limits.workspace" in r.stderr
+
+
+@pytest.mark.parametrize("command", ["calibrate", "verify", "simulate"])
+def test_an_out_folder_that_cannot_be_made_is_said_before_the_run(tmp_path, capsys, command):
+    # a plain file where a folder must go: a NotADirectoryError traceback with exit 1 after
+    # the run was approved (calibrate, verify), or exit 1 (simulate; an outside audit)
+    cell = make_cell(tmp_path)
+    (tmp_path / "afile").write_text("")
+    out = tmp_path / "afile" / ("x.jsonl" if command == "simulate" else "x")
+    extra = ["--dry-run"] if command != "simulate" else []
+    code = main([command, "--config", str(cell), *extra, "--out", str(out)]
+                + (["--yes"] if command != "simulate" else []))
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert "cannot write the run's folder here (Not a directory): choose another --out" in err
+    assert "Traceback" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile", "cell.yaml"]
