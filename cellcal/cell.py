@@ -56,10 +56,11 @@ def noise_model(cell) -> NoiseModel:
 
 def dataset_header(cell, *, sensor_name: Optional[str] = None, robot: Optional[dict] = None,
                    truth: Optional[dict] = None, initial: Optional[Pose] = None,
-                   reference: Optional[Reference] = None) -> Header:
+                   reference: Optional[Reference] = None, hold=()) -> Header:
     """The dataset header of a run on ``cell``: mount, sensor kind (and name), the start tool
     frame and reference (``start_tool_pose``/``start_reference`` unless given), the noise model,
-    the robot's identity and, for a simulated run, the truth."""
+    the parts held at their first guess (``hold``), the robot's identity and, for a simulated
+    run, the truth."""
     sensor = {"kind": cell.sensor.kind}
     if sensor_name:
         sensor["name"] = sensor_name
@@ -67,7 +68,8 @@ def dataset_header(cell, *, sensor_name: Optional[str] = None, robot: Optional[d
                   reference=reference if reference is not None else start_reference(cell),
                   initial=initial if initial is not None else start_tool_pose(cell),
                   robot=robot or {"model": cell.robot.model}, noise=noise_model(cell).to_dict(),
-                  created=datetime.now(timezone.utc).isoformat(timespec="seconds"), truth=truth)
+                  created=datetime.now(timezone.utc).isoformat(timespec="seconds"), truth=truth,
+                  hold=sorted(hold))
 
 
 #: the config sections a plan depends on: change one and a saved plan no longer fits the cell

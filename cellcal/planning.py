@@ -128,10 +128,11 @@ class Plan:
     target_met: bool
     home: PlannedPose
     observability: Optional[Observability] = field(default=None, repr=False)
+    hold: list = field(default_factory=list)   # parts held at their first guess (design, solve)
 
     def to_dict(self) -> dict:
         """The plan's body (the file's header is added by ``cellcal.planfile``)."""
-        return {"home": self.home.to_dict(),
+        return {"home": self.home.to_dict(), "hold": list(self.hold),
                 "poses": [p.to_dict() for p in self.poses],
                 "predicted_std": {"position": self.predicted_std_position,
                                   "orientation": self.predicted_std_orientation},
@@ -150,7 +151,8 @@ class Plan:
                      for u in d.get("unobservable", [])],
                     {str(k): int(v) for k, v in d["rejected"].items()}, int(d["candidates"]),
                     int(d["accepted"]), str(d["criterion"]), bool(d["target_met"]),
-                    PlannedPose.from_dict(d["home"]))
+                    PlannedPose.from_dict(d["home"]),
+                    hold=[str(h) for h in d.get("hold", [])])
 
 
 @dataclass
@@ -444,7 +446,7 @@ def plan(cell: CellConfig, *, T_base_flange_home: Optional[Pose] = None, q_home=
                          pool.q[chosen[k]].copy()) for i, k in enumerate(order)]
     return Plan(poses, list(obs.std_position), list(obs.std_orientation),
                 list(obs.unobservable), pool.rejected, pool.generated, accepted, criterion,
-                met, pool.home, obs)
+                met, pool.home, obs, hold=hold_for(cell, hold))
 
 
 def check_pool(cell: CellConfig, pool, need: int) -> None:

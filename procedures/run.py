@@ -143,7 +143,12 @@ def start_dataset(cell: CellConfig, dev: Devices, info, ds_path: Path, plan: Pla
     robot_id, sensor_id = identity(cell)      # what a resume checks (``check_resume_header``)
     robot = {"model": info.model, "serial": info.serial, "version": info.version,
              "name": dev.robot.name, **robot_id}
-    header = dataset_header(cell, sensor_name=dev.sensor.name, robot=robot, truth=dev.truth())
+    # a calibration solves what its plan was designed for: the parts the plan held stay held
+    # (a plan made with the reference held had it solved anyway: 6 poses designed for the
+    # sensor alone gave 0.7 mm where 0.02 was predicted; an outside audit)
+    hold = plan.hold if purpose == "calibrate" else ()
+    header = dataset_header(cell, sensor_name=dev.sensor.name, robot=robot, truth=dev.truth(),
+                            hold=hold)
     header.sensor.update(sensor_id)
     writer = DatasetWriter.create(ds_path, header)
     planfile.write_plan(plan_path_for(ds_path), plan, cell, purpose)

@@ -452,3 +452,23 @@ def test_calibrate_does_not_resume_a_verify(tmp_path, capsys):
                "--resume", str(tmp_path / "v" / "verify.jsonl")])
     err = capsys.readouterr().err
     assert rc == 2 and "this is a verify plan, not a calibrate one" in err, err
+
+
+def test_parts_a_plan_holds_stay_held_in_the_calibration(tmp_path):
+    """A plan made with the reference held (known, not designed for) had it solved anyway by
+    the calibration that ran it: the header held nothing, and 6 poses designed for the sensor
+    alone gave 0.7 mm where 0.02 mm was predicted, exit 1 (an outside audit)."""
+    cell = make_cell(tmp_path)
+    plan_file = tmp_path / "held.plan.json"
+    assert main(["plan", "--config", str(cell), "--hold", "reference", "--sim-seeds", "0",
+                 "--out", str(plan_file)]) in (0, 3)
+    assert json.loads(plan_file.read_text())["hold"] == ["reference"]
+    main(["calibrate", "--config", str(cell), "--yes", "--dry-run", "--plan", str(plan_file),
+          "--out", str(tmp_path / "r")])
+    header = json.loads((tmp_path / "r" / "calibration.jsonl").read_text().splitlines()[0])
+    assert header["hold"] == ["reference"]
+    # the cell's own plan.hold reaches a calibration that makes its own plan
+    held = make_cell(tmp_path, {"plan": {"hold": ["reference"]}}, filename="held.yaml")
+    main(["calibrate", "--config", str(held), "--yes", "--dry-run", "--out", str(tmp_path / "h")])
+    header = json.loads((tmp_path / "h" / "calibration.jsonl").read_text().splitlines()[0])
+    assert header["hold"] == ["reference"]
