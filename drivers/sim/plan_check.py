@@ -44,9 +44,13 @@ class PlanCheck:
 
 
 def simulated_dataset(cell: CellConfig, flange_poses: list[Pose], seed: int,
-                      hold=(), world: SimWorld | None = None) -> Dataset:
-    """One dataset of ``flange_poses`` measured in the cell's simulated world."""
+                      hold=(), world: SimWorld | None = None,
+                      robot: tuple[float, float] | None = None) -> Dataset:
+    """One dataset of ``flange_poses`` measured in the cell's simulated world (``robot``: its
+    repeatability (m, rad) instead of the cell's)."""
     world = world or SimWorld.from_cell(cell, seed=seed)
+    if robot is not None:
+        world.repeatability_m, world.repeatability_rad = map(float, robot)
     X0 = start_tool_pose(cell)
     ref0 = start_reference(cell)
     Xt = world.sensor_pose
@@ -62,15 +66,20 @@ def simulated_dataset(cell: CellConfig, flange_poses: list[Pose], seed: int,
         samples.append(Sample(T, world.measure(true), id=k))
     header = dataset_header(cell, truth=world.truth(), initial=X0, reference=ref0)
     header.hold = list(hold)
+    if robot is not None:           # the header states the noise the world has
+        header.noise = {**header.noise, "robot_position": world.repeatability_m,
+                        "robot_orientation": world.repeatability_rad}
     return Dataset(header, samples, path=f"<simulated seed {seed}>")
 
 
 def simulate_plan(cell: CellConfig, flange_poses: list[Pose], seeds: int = 30,
-                  first_seed: int = 1000, hold=()) -> PlanCheck:
-    """Measure and solve the plan ``seeds`` times (seeds ``first_seed ...``)."""
+                  first_seed: int = 1000, hold=(),
+                  robot: tuple[float, float] | None = None) -> PlanCheck:
+    """Measure and solve the plan ``seeds`` times (seeds ``first_seed ...``); ``robot``: the
+    robot error (m, rad) the plan was designed for, where it is not the cell's data sheet."""
     errs = []
     for s in range(first_seed, first_seed + seeds):
-        ds = simulated_dataset(cell, flange_poses, s, hold)
+        ds = simulated_dataset(cell, flange_poses, s, hold, robot=robot)
         try:
             r = solve(ds)
         except CellcalError:

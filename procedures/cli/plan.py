@@ -170,8 +170,12 @@ def run(args) -> int:
         if seeds > 0:
             from cellcal.drivers.sim.plan_check import simulate_plan  # noqa: PLC0415
 
+            # under the noise designed for: with --robot-error-mm 0.1 the check had been
+            # made with the data sheet's 0.03 mm beside a prediction for 0.1 (an outside audit)
+            dn = design_noise(cell, robot_error).noise
             result = simulate_plan(cell, [pp.T_base_flange for pp in p.poses], seeds=seeds,
-                                   hold=held)
+                                   hold=held, robot=(dn.robot_position_m,
+                                                     dn.robot_orientation_rad))
         print(summary(p, cell.name, (cell.plan.target_std_mm, cell.plan.target_std_deg),
                       margin=margin, held=held, blind_dirs=blind_dirs,
                       time_text=plan_time(cell, p).text(),

@@ -179,3 +179,17 @@ def test_tour_order_is_short(cells):
         s = qs.copy()
         s[[i, i + 1]] = s[[i + 1, i]]
         assert tour.plan_time(p.home.q, s, v, a, 5, 1).moves_s >= T0 - 1e-9
+
+
+def test_the_simulated_check_uses_the_robot_error_designed_for(cells, tmp_path, capsys):
+    # with --robot-error-mm 0.1 the simulation beside the prediction had used the data
+    # sheet's 0.03 mm: "predicted 0.0967 mm, simulated 0.0308 mm" (an outside audit)
+    rc = main(["plan", "--config", str(cells / "stripe-plane.yaml"), "--out",
+               str(tmp_path / "p.json"), "--robot-error-mm", "0.1", "--sim-seeds", "8",
+               "--candidates", "600"])
+    text = capsys.readouterr().out
+    assert rc in (0, 3)
+    m = re.search(r"position +predicted ([0-9.]+) mm, simulated ([0-9.]+) mm", text)
+    assert m, text
+    predicted, simulated = float(m.group(1)), float(m.group(2))
+    assert 0.6 * predicted < simulated < 1.6 * predicted, (predicted, simulated)
