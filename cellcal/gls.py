@@ -128,6 +128,7 @@ def robust_weights(z: np.ndarray, mask: np.ndarray, loss: str) -> np.ndarray:
 FLOOR_SE = 0.3    # a robot variance estimated below this many of its standard errors is set there
 VC_ITERATIONS = 2
 MAX_INFLATION = 2.0   # the most a variance is raised for its own uncertainty
+SENSOR_FLOOR_M = 1e-7  # a sensor part set at its floor is at least this (m, one-sigma)
 MAX_VC_POSES = 120    # poses whose quadratic forms estimate the noise (all absorb the fit)
 
 
@@ -361,8 +362,28 @@ def _floored_solve(F: np.ndarray, y: np.ndarray):
         return None                                     # condition number (1-norm)
     cov = 2.0 * Fs_inv / np.outer(D, D)
     floor = FLOOR_SE * np.sqrt(np.maximum(np.diag(cov), 0.0))
-    fixed: dict[int, float] = {}
-    theta = 0.5 * cov @ y                               # F^-1 y, nothing set yet
+    theta, fixed = _set_low(F, y, 0.5 * cov @ y, floor)     # F^-1 y, then the floors
+    if np.isfinite(theta[0]) and theta[0] <= 0:
+        # a sensor part the robot's leaves nothing of (a robot error ten times the sensor's
+        # noise: the sensor variance, a small difference of large numbers, came out below 0,
+        # the estimate was given up and the robot's 0.1 mm with it) is set at its floor and
+        # the robot parts solved beside it
+        sensor = max(floor[0], SENSOR_FLOOR_M ** 2)
+        theta, fixed = _set_low(F, y, theta, floor, {0: sensor})
+    if not np.all(np.isfinite(theta)) or theta[0] <= 0:
+        return None
+    se = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    for k in fixed:
+        se[k] = np.inf                                  # set, not estimated
+    return theta, se
+
+
+def _set_low(F: np.ndarray, y: np.ndarray, theta: np.ndarray, floor: np.ndarray,
+             fixed: dict | None = None):
+    """(``F theta = y`` with each robot variance below its ``floor`` set there, one at a
+    time, the rest solved again; the set ones {index: value}, starting from ``fixed``);
+    ``theta``: the solve with ``fixed`` alone."""
+    fixed = dict(fixed or {})
     while fixed or (theta[1:] < floor[1:]).any():
         free = [k for k in range(3) if k not in fixed]
         rhs = y[free] - sum((F[free, k] * v for k, v in fixed.items()), np.zeros(len(free)))
@@ -376,12 +397,7 @@ def _floored_solve(F: np.ndarray, y: np.ndarray):
             break
         k = min(low, key=lambda j: theta[j] - floor[j])
         fixed[k] = float(floor[k])
-    if not np.all(np.isfinite(theta)) or theta[0] <= 0:
-        return None
-    se = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    for k in fixed:
-        se[k] = np.inf                                  # set, not estimated
-    return theta, se
+    return theta, fixed
 
 
 def _inverse_op(GG: np.ndarray, noise: NoiseModel):

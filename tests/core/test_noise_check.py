@@ -249,3 +249,16 @@ def test_a_true_statement_is_not_called_pessimistic_by_the_jackknife():
         make_dataset(kind="stripe", n_poses=n, seed=seed)).warnings)
         for n in (10, 20) for seed in range(20))
     assert said <= 2, said
+
+
+def test_a_robot_error_ten_times_the_sensor_noise_is_estimated_not_lost():
+    # robot 0.1 mm, sensor 0.01 mm, no statement: the sensor variance, a small difference of
+    # large numbers, came out below 0 in the first step of the estimate, which was then given
+    # up: the robot's part was estimated as none in 4 of 12 sets (and in 9 of 20 of an outside
+    # audit's, whose orientation came out 2-5 times as far off)
+    for seed in range(12):
+        ds = make_dataset(kind="stripe", n_poses=20, n_points=30, seed=seed,
+                          noise=NoiseModel(1e-5, 1e-4, 2e-5), header_noise=False)
+        res = solve(ds)
+        assert 0.05e-3 < res.model_noise.robot_position_m < 0.2e-3, (seed, res.model_noise)
+        assert res.model_noise.sensor_m < 3e-5, (seed, res.model_noise)
