@@ -73,8 +73,11 @@ def dataset_header(cell, *, sensor_name: Optional[str] = None, robot: Optional[d
 
 
 #: the config sections a plan depends on: change one and a saved plan no longer fits the cell
-FINGERPRINT_FIELDS = ("mount", "robot.model", "sensor.kind", "sensor.range_m", "sensor.fov_deg",
-                      "sensor.points", "reference", "limits")
+#: (the noise too: the poses were chosen for it, and the approval table showed a prediction
+#: for the old noise beside a run that achieved 2.7 times it; an outside audit)
+FINGERPRINT_FIELDS = ("mount", "robot.model", "robot.repeatability_m", "robot.repeatability_rad",
+                      "sensor.kind", "sensor.range_m", "sensor.fov_deg", "sensor.points",
+                      "sensor.noise_m", "reference", "limits")
 
 
 def fingerprint_settings(cell) -> dict:
@@ -99,6 +102,6 @@ def fingerprint_of(settings: dict) -> str:
 
 def fingerprint(cell) -> str:
     """``sha256:<hex>`` of the fields in ``FINGERPRINT_FIELDS``: the robot, the sensor's
-    geometry, the reference and the limits a plan was checked against. The tool frame is left
+    geometry, the noise designed for, the reference and the limits a plan was checked against. The tool frame is left
     out, so a plan stays valid across a recalibration of the same cell."""
     return fingerprint_of(fingerprint_settings(cell))

@@ -97,6 +97,12 @@ def test_calibrate_runs_a_saved_plan_of_its_own_cell_only(tmp_path, capsys):
     # the field that changed is named, not the list of every field a plan depends on
     assert "limits differs" in err and "reference" not in err and "mount" not in err
     assert not (tmp_path / "r2").exists()
+    # the noise the poses were chosen for: a plan for another noise showed its old prediction
+    # beside a run that achieved 2.7 times it (an outside audit)
+    noisier = make_cell(tmp_path, {"sensor": {"noise_m": 5e-5}}, filename="noisier.yaml")
+    assert main(["calibrate", "--config", str(noisier), "--plan", str(plan_path), "--yes",
+                 "--dry-run", "--out", str(tmp_path / "r3")]) == 2
+    assert "sensor.noise_m 1e-05 in the plan, 5e-05 now" in capsys.readouterr().err
 
 
 def test_a_refused_plan_names_a_short_setting_with_both_values(tmp_path, capsys):
