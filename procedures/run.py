@@ -114,8 +114,11 @@ def check_paths(cell: CellConfig, dev: Devices, plan: Plan, done: set = frozense
     q_now = dev.robot.read_state().q
     problems, caps = paths.check_cell_run(cell, q_now, waypoints)
     if problems:
+        between = any(p.startswith("the move to pose") for p in problems)
         raise PlanError(f"{config}: the run's paths break the cell's limits, nothing moved: "
-                        + "; ".join(problems))
+                        + "; ".join(problems)
+                        + ("; another plan (plan.seed, or `cellcal plan --seed`) gives other "
+                           "poses" if between else ""))
     return {p.id: c for p, c in zip(stops, caps) if c is not None}, tuple(waypoints)
 
 

@@ -183,8 +183,19 @@ def run(args) -> int:
         if args.out:
             print(f"plan written to {args.out}; run it with `cellcal calibrate --config "
                   f"{args.config} --plan {args.out}`")
-    if not p.target_met or len(blind_dirs) < len(p.unobservable):
-        if not args.json:
+    # the paths between the poses, as the calibration checks them before anything moves (a
+    # plan this called reached was refused there: "the sensor body leaves the workspace box";
+    # an outside audit). From home: the way to home depends on where the arm will be.
+    from cellcal import paths  # noqa: PLC0415
+
+    waypoints = [paths.Waypoint("home", p.home.T_base_flange, p.home.q)] + [
+        paths.Waypoint(f"pose #{pp.id}", pp.T_base_flange, pp.q) for pp in p.poses]
+    blocked = paths.check_cell_run(cell, p.home.q, waypoints)[0] if p.home.q is not None else []
+    for problem in blocked:
+        print(f"cellcal plan: {problem}: `cellcal calibrate` will refuse this plan; another "
+              "--seed gives other poses", file=sys.stderr)
+    if not p.target_met or len(blind_dirs) < len(p.unobservable) or blocked:
+        if not args.json and not blocked:
             print("cellcal plan: the plan misses its target or leaves a direction unobservable",
                   file=sys.stderr)
         return 3

@@ -197,3 +197,19 @@ def test_the_plan_table_says_what_the_speed_limit_caps(tmp_path, capsys, monkeyp
     main(["calibrate", "--config", str(cell), "--dry-run", "--out", str(tmp_path / "r")])
     out = " ".join(capsys.readouterr().out.split())
     assert "the sensor at most 80 mm/s (the flange may be faster on joint moves)" in out
+
+
+def test_plan_says_when_calibrate_would_refuse_its_paths(tmp_path, capsys):
+    # seed 2 of the example stripe cell: "reached", exit 0, and then refused by calibrate's
+    # path check ("the move to pose #6: the sensor body leaves the workspace box"; an outside
+    # audit). The plan now says so, exit 3, and calibrate's refusal says what to do.
+    cell = "config/cells/stripe-plane.yaml"
+    out = tmp_path / "s2.json"
+    assert main(["plan", "--config", cell, "--seed", "2", "--sim-seeds", "0",
+                 "--out", str(out)]) == 3
+    err = capsys.readouterr().err
+    assert "the move to pose #6" in err and "`cellcal calibrate` will refuse this plan" in err
+    assert main(["calibrate", "--config", cell, "--plan", str(out), "--yes", "--dry-run",
+                 "--out", str(tmp_path / "r")]) == 2
+    assert "another plan (plan.seed, or `cellcal plan --seed`) gives other poses" in \
+        capsys.readouterr().err
