@@ -135,7 +135,7 @@ def home_notice(plan: Plan, cell) -> str:
 def read_plan(path: str | Path, cell=None, missing: str = "no such file",
               mismatch: str | None = None, purpose: str | None = "calibrate") -> Plan:
     """Read a plan file; with ``cell``, check it was made for this cell (``ConfigError``
-    naming the file and what differs, or saying ``mismatch``), and with ``purpose`` that it
+    naming the file and what differs, after ``mismatch`` when given), and with ``purpose`` that it
     was made for that (a file without one is a calibration's). ``missing`` is the message for
     a file not there."""
     path = str(path)
@@ -162,10 +162,11 @@ def read_plan(path: str | Path, cell=None, missing: str = "no such file",
                                                "was made for: make the plan again with "
                                                "`cellcal plan`")
     if cell is not None and data.get("fingerprint") != fingerprint(cell):
-        raise ConfigError(path, "fingerprint", mismatch or
-                          f"this plan was made for the cell '{data.get('cell')}' with other "
-                          f"settings than '{cell.name}' has now ({_changed(data, cell)}): "
-                          "make the plan again with `cellcal plan`")
+        made = (f"the cell '{data.get('cell')}' with other settings than '{cell.name}' has now "
+                f"({_changed(data, cell)})")
+        raise ConfigError(path, "fingerprint", f"{mismatch} (its plan was made for {made})"
+                          if mismatch else f"this plan was made for {made}: make the plan "
+                          "again with `cellcal plan`")
     _check_poses(path, data)
     try:
         plan = Plan.from_dict(data)

@@ -270,6 +270,12 @@ def _write_back(opts, ui, cell, dev, result, spec, ok: bool, ds_path, header) ->
                     reference=spec["reference"], std=spec.get("std_larger"),
                     robot_serial=None if dev.truth() is not None else serial)
     d_mm, d_deg = previous.distance_to(X)
-    ui.print(f"tool frame saved to {opts.config} (previous value kept in tool.history; it "
-             f"moved {d_mm * 1000:.3f} mm, {np.degrees(d_deg):.4f} deg)")
+    # (a first calibration has no stored frame to keep: "previous value kept in tool.history"
+    # beside an empty history; an outside audit)
+    if cell.tool.calibrated is not None:
+        kept, since = "previous value kept in tool.history", "the stored frame"
+    else:
+        kept, since = "the first stored frame; tool.initial is unchanged", "tool.initial"
+    ui.print(f"tool frame saved to {opts.config} ({kept}; it moved {d_mm * 1000:.3f} mm, "
+             f"{np.degrees(d_deg):.4f} deg from {since})")
     return True

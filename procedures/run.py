@@ -128,11 +128,12 @@ def plan_path_for(dataset_path: str | Path) -> str:
 
 def load_run_plan(dataset_path: str | Path, cell: CellConfig) -> Plan:
     """The plan kept beside a dataset (checked to belong to ``cell`` and to a calibration)."""
+    if not Path(dataset_path).is_file():        # (it was "no plan file beside the dataset")
+        raise ConfigError(str(dataset_path), None, "no such dataset: nothing to resume")
     return planfile.read_plan(plan_path_for(dataset_path), cell,
                               missing="no plan file beside the dataset: cannot resume (it is "
                                       "written when a run starts)",
-                              mismatch="this dataset was not recorded with this cell config "
-                                       "(its plan was made for other settings)")
+                              mismatch="this dataset was not recorded with this cell config")
 
 
 def start_dataset(cell: CellConfig, dev: Devices, info, ds_path: Path, plan: Plan,

@@ -286,9 +286,15 @@ def test_resume_refuses_a_dataset_of_another_cell(tmp_path):
     cell = make_cell(tmp_path)
     calibrate(CalibrateOptions(str(cell), yes=True, out_dir=str(tmp_path / "r")), Ui(yes=True))
     other = make_cell(tmp_path, {"sensor": {"kind": "point", "points": 1}}, filename="o.yaml")
-    with pytest.raises(ConfigError, match="not recorded with this cell"):
+    with pytest.raises(ConfigError, match="not recorded with this cell") as e:
         calibrate(CalibrateOptions(str(other), yes=True,
                                    resume=str(tmp_path / "r" / "calibration.jsonl")),
+                  Ui(yes=True))
+    # which cell it was, and what differs (it had said only "made for other settings")
+    assert "the cell 'test-stripe-plane'" in str(e.value) and "sensor.kind" in str(e.value)
+    # a dataset that is not there is said so (it was "no plan file beside the dataset")
+    with pytest.raises(ConfigError, match="no such dataset: nothing to resume"):
+        calibrate(CalibrateOptions(str(cell), yes=True, resume=str(tmp_path / "none.jsonl")),
                   Ui(yes=True))
 
 
@@ -472,3 +478,15 @@ def test_parts_a_plan_holds_stay_held_in_the_calibration(tmp_path):
     main(["calibrate", "--config", str(held), "--yes", "--dry-run", "--out", str(tmp_path / "h")])
     header = json.loads((tmp_path / "h" / "calibration.jsonl").read_text().splitlines()[0])
     assert header["hold"] == ["reference"]
+
+
+def test_the_first_write_back_keeps_no_previous_value(tmp_path, capsys):
+    # "previous value kept in tool.history" had been said beside an empty history
+    cell = make_cell(tmp_path)
+    assert main(["calibrate", "--config", str(cell), "--yes", "--out", str(tmp_path / "a")]) == 0
+    out = " ".join(capsys.readouterr().out.split())      # (rich wraps at 80 columns)
+    assert "the first stored frame; tool.initial is unchanged" in out
+    assert main(["calibrate", "--config", str(cell), "--yes", "--out", str(tmp_path / "b")]) == 0
+    out = " ".join(capsys.readouterr().out.split())
+    assert "previous value kept in tool.history" in out and "from the stored frame" in out
+    assert len(yaml.safe_load(cell.read_text())["tool"]["history"]) == 1
