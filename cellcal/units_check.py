@@ -65,3 +65,25 @@ def units_plausible(cell, path: str) -> None:
         raise ConfigError(path, "sensor.range_m", f"up to {cell.sensor.range_m[1]:g} m (more "
                                                   f"than {CELL_REACH_M:g} m): metres expected "
                                                   "(millimetres given?)")
+    _noise_plausible(cell, path)
+
+
+def _noise_plausible(cell, path: str) -> None:
+    """A noise beyond any sensor's or arm's (the solver's own limits,
+    ``cellcal.diagnostics``): another unit. A sensor noise of 0.01 (10 mm) had ended as
+    "frozen registers ... or a sensor looking at nothing" (an outside audit)."""
+    from cellcal.diagnostics import ROBOT_LIMIT_M, ROBOT_LIMIT_RAD, SENSOR_LIMIT_M  # noqa: PLC0415
+
+    kind = cell.sensor.kind
+    checks = (("sensor.noise_m", cell.sensor.noise_m, SENSOR_LIMIT_M[kind], f"a {kind} sensor's"),
+              ("robot.repeatability_m", cell.robot.repeatability_m, ROBOT_LIMIT_M, "an arm's"))
+    for fld, v, limit, whose in checks:
+        if v > limit:
+            raise ConfigError(path, fld, f"{v:g} m ({v * 1e3:g} mm), beyond {whose} noise (at "
+                                         f"most {limit * 1e3:g} mm): metres expected "
+                                         "(millimetres given?)")
+    if cell.robot.repeatability_rad > ROBOT_LIMIT_RAD:
+        raise ConfigError(path, "robot.repeatability_rad",
+                          f"{cell.robot.repeatability_rad:g} rad, beyond an arm's noise (at most "
+                          f"{math.degrees(ROBOT_LIMIT_RAD):g} deg): radians expected (degrees "
+                          "given?)")

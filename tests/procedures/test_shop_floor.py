@@ -225,6 +225,13 @@ def _write(folder: Path, change) -> Path:
      "field 'sensor.kind': 'stripe', but the profile keyence-il-dlrs1a is a point sensor"),
     (lambda d: d["sensor"].__setitem__("profile", "sick-profiler2"),
      "field 'sensor.driver': 'modbus', but the profile sick-profiler2 talks serial"),
+    # noise in millimetres: it had ended as "frozen registers ... or a sensor looking at
+    # nothing" (an outside audit)
+    (lambda d: d["sensor"].__setitem__("noise_m", 0.01),
+     "field 'sensor.noise_m': 0.01 m (10 mm), beyond a stripe sensor's noise (at most 1 mm): "
+     "metres expected (millimetres given?)"),
+    (lambda d: d["robot"].__setitem__("repeatability_rad", 0.05),
+     "field 'robot.repeatability_rad': 0.05 rad, beyond an arm's noise (at most 1 deg)"),
     (lambda d: d["sensor"].__setitem__("points", 20),
      "field 'sensor.points': 20, but the profile modbus-tcp-stripe delivers 16 points"),
     # a profiler measuring from the middle of its range: the planner's depths would be wrong
