@@ -3,7 +3,7 @@
 
 A line (metres, radians, ISO 8601 UTC times)::
 
-    {"time": ..., "kind": "calibrate", "pose": [x, y, z, rx, ry, rz], "std": {...},
+    {"time": ..., "kind": "calibrate", "pose": [x, y, z, rx, ry, rz], "std": {...} (the larger),
      "rms": m, "ok": bool, "written_back": bool, "dataset": path,
      "robot_noise": {"position": m, "orientation": rad} (the solve's estimate from the data)}
     {"time": ..., "kind": "verify", "rms": m, "max_abs": m, "pass": bool,
@@ -63,7 +63,7 @@ def append(config_path: str | Path, entry: dict) -> Path:
 
 def record_calibration(config_path, spec: dict, ok: bool, written_back: bool, dataset) -> Path:
     return append(config_path, {"kind": "calibrate", "pose": [float(x) for x in spec["sensor_pose"]],
-                                "std": spec.get("std"), "rms": spec.get("rms"), "ok": bool(ok),
+                                "std": spec.get("std_larger") or spec.get("std"), "rms": spec.get("rms"), "ok": bool(ok),
                                 "written_back": bool(written_back),
                                 "dataset": str(Path(dataset).resolve()),
                                 "robot_noise": _robot_noise(spec)})

@@ -63,8 +63,10 @@ def _deg(v) -> str:
 
 
 def sigma_rows(predicted: dict, spec: dict) -> list[tuple[str, str, str]]:
-    """(component, predicted, achieved); ``predicted`` is the plan's (``Plan.to_dict()['predicted_std']``)."""
-    std = (spec or {}).get("std") or {}
+    """(component, predicted, achieved); ``predicted`` is the plan's
+    (``Plan.to_dict()['predicted_std']``), achieved the result's ``std_larger`` (what the
+    tolerances are judged on and the cell file stores; the model's had been shown)."""
+    std = (spec or {}).get("std_larger") or (spec or {}).get("std") or {}
     rows = []
     for key, fmt, axes in (("position", _mm, "position along "),
                            ("orientation", _deg, "rotation about ")):

@@ -490,3 +490,18 @@ def test_the_first_write_back_keeps_no_previous_value(tmp_path, capsys):
     out = " ".join(capsys.readouterr().out.split())
     assert "previous value kept in tool.history" in out and "from the stored frame" in out
     assert len(yaml.safe_load(cell.read_text())["tool"]["history"]) == 1
+
+
+def test_the_report_and_history_give_the_one_sigma_the_tolerances_use(tmp_path):
+    # the report's "achieved" column and the history line had the model's one-sigma, the cell
+    # file the larger of model and jackknife (an outside audit)
+    from cellcal.procedures.report_facts import sigma_rows
+    spec = {"std": {"position": [1e-5] * 3, "orientation": [1e-6] * 3},
+            "std_larger": {"position": [2e-5] * 3, "orientation": [3e-6] * 3}}
+    rows = sigma_rows({}, spec)
+    assert rows[0][2] == "0.0200 mm" and rows[3][2].startswith("0.0002 deg")
+    cell = make_cell(tmp_path)
+    out = calibrate(CalibrateOptions(str(cell), yes=True, out_dir=str(tmp_path / "r")),
+                    Ui(yes=True))
+    line = json.loads(cell.with_name("cell.history.jsonl").read_text().splitlines()[-1])
+    assert line["std"] == out.spec["std_larger"]
