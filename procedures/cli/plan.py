@@ -76,6 +76,26 @@ def promise_lines(p, targets: tuple[float, float], margin: float, held: list[str
     return lines
 
 
+def _simulated_over(p, targets, margin: float, held: list[str], blind_rz: bool,
+                    check) -> list[str]:
+    """The parts (position, orientation) whose simulated spread is above the plan's promise by
+    more than twice the spread's own sampling error (``1 / sqrt(2 n)`` of it, n runs)."""
+    import math  # noqa: PLC0415
+
+    if check is None or not check.solved:
+        return []
+    slack = 1.0 + 2.0 / math.sqrt(2.0 * check.solved)
+    rot_axes = [0, 1] if blind_rz else [0, 1, 2]
+    over = []
+    for part, spread, tgt, axes in (("position", check.spread[:3], targets[0] / 1000.0,
+                                     [0, 1, 2]),
+                                    ("orientation", check.spread[3:],
+                                     math.radians(targets[1]), rot_axes)):
+        if part not in held and max(spread[k] for k in axes) > slack * tgt * (1 - margin):
+            over.append(part)
+    return over
+
+
 def summary(p, cell_name: str, targets: tuple[float, float], *, margin: float = 0.0,
             held: list[str] = (), blind_dirs: list = (), time_text: str | None = None,
             noise_text: str | None = None, check=None) -> str:
@@ -100,6 +120,12 @@ def summary(p, cell_name: str, targets: tuple[float, float], *, margin: float = 
         lines.append("prediction against the target:")
     lines += promise_lines(p, targets, margin, list(held), bool(blind_dirs), check)
     verdict = "reached" if p.target_met else "NOT reached"
+    over = _simulated_over(p, targets, margin, list(held), bool(blind_dirs), check)
+    if p.target_met and over:
+        # "reached" beside a simulated spread above the promise read as a contradiction
+        verdict += (f" by the prediction, but the simulated spread is above the promise in "
+                    f"{' and '.join(over)} by more than its own scatter: the plan may fall "
+                    "short (check with more --sim-seeds, or plan with a larger plan.margin)")
     lines.append(f"target {targets[0]:g} mm / {targets[1]:g} deg with a {margin:.0%} margin: "
                  f"{verdict}")
     if held:

@@ -193,3 +193,17 @@ def test_the_simulated_check_uses_the_robot_error_designed_for(cells, tmp_path, 
     assert m, text
     predicted, simulated = float(m.group(1)), float(m.group(2))
     assert 0.6 * predicted < simulated < 1.6 * predicted, (predicted, simulated)
+
+
+def test_reached_says_when_the_simulation_contradicts_it():
+    # "reached" beside a simulated spread above the promise read as a contradiction (an
+    # outside audit); beyond the spread's own sampling error (30 runs: 26 %) it is said so
+    from types import SimpleNamespace
+
+    from cellcal.procedures.cli.plan import _simulated_over
+    promise = 0.05e-3 * 0.85
+    far = SimpleNamespace(solved=30, spread=np.array([1.4 * promise] + [1e-6] * 5))
+    near = SimpleNamespace(solved=30, spread=np.array([1.1 * promise] + [1e-6] * 5))
+    assert _simulated_over(None, (0.05, 0.02), 0.15, [], False, far) == ["position"]
+    assert _simulated_over(None, (0.05, 0.02), 0.15, [], False, near) == []
+    assert _simulated_over(None, (0.05, 0.02), 0.15, ["position"], False, far) == []
