@@ -49,8 +49,9 @@ def run_emulate_cell(args) -> int:
         print(f"cellcal emulate cell: {e}", file=sys.stderr)
         return e.exit_code
     finally:
-        if runner is not None:
-            runner.stop()
+        said = runner.stop() if runner is not None else ""
         for s, handler in previous.items():
             signal.signal(s, handler)
+    # (the README's "exit 0 after saying what they served"; the cell's had said nothing)
+    print(f"stopped: {said or 'nothing served'}", file=sys.stderr)
     return 0

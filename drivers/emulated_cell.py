@@ -130,10 +130,14 @@ class EmulatedCellRunner:
         self.ur_banner = self.ur.banner
         return self
 
-    def stop(self) -> None:
+    def stop(self) -> str:
+        """Stop both emulators; what the sensor's served, in words ("" when it never ran)."""
+        said = ""
         if self.ur is not None:
             self.ur.stop()
             self.ur = None
         if self.sensor is not None:
             self.sensor.stop()
+            said = f"the sensor emulator served {self.sensor.requests} request(s)"
             self.sensor = None
+        return said

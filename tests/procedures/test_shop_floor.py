@@ -351,3 +351,18 @@ def test_an_out_folder_that_cannot_be_made_is_said_before_the_run(tmp_path, caps
     assert "cannot write the run's folder here (Not a directory): choose another --out" in err
     assert "Traceback" not in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["afile", "cell.yaml"]
+
+
+def test_the_emulated_cell_says_what_it_served_when_stopped(tmp_path):
+    # the README: the emulators end on Ctrl-C with exit 0 "after saying what they served";
+    # the cell's had said nothing (an outside audit)
+    cell, _, _ = example_cell(tmp_path)
+    emu = Background("emulate", "cell", "--config", str(cell), "--speedup", "20")
+    try:
+        emu.wait_line()
+        emu.proc.send_signal(signal.SIGINT)
+        _, err = emu.proc.communicate(timeout=30)
+    finally:
+        emu.stop()
+    assert emu.proc.returncode == 0
+    assert "stopped: the sensor emulator served 0 request(s)" in err
