@@ -96,6 +96,29 @@ def _simulated_over(p, targets, margin: float, held: list[str], blind_rz: bool,
     return over
 
 
+def _blocked_paths(cell, p) -> list[str]:
+    """The paths between the plan's poses that break the cell's limits, checked as the
+    calibration checks them before anything moves (a plan called reached was refused there:
+    "the sensor body leaves the workspace box"; an outside audit). From home: the way to home
+    depends on where the arm will be."""
+    from cellcal import paths  # noqa: PLC0415
+
+    if p.home.q is None:
+        return []
+    waypoints = [paths.Waypoint("home", p.home.T_base_flange, p.home.q)] + [
+        paths.Waypoint(f"pose #{pp.id}", pp.T_base_flange, pp.q) for pp in p.poses]
+    return paths.check_cell_run(cell, p.home.q, waypoints)[0]
+
+
+def _check_dict(check) -> dict | None:
+    """The simulated check for ``--json`` (m, rad about the sensor's axes), or None."""
+    if check is None:
+        return None
+    spread = [None if v != v else float(v) for v in check.spread]      # NaN: none solved
+    return {"seeds": check.seeds, "solved": check.solved, "spread_position_m": spread[:3],
+            "spread_orientation_rad": spread[3:]}
+
+
 def summary(p, cell_name: str, targets: tuple[float, float], *, margin: float = 0.0,
             held: list[str] = (), blind_dirs: list = (), time_text: str | None = None,
             noise_text: str | None = None, check=None) -> str:
@@ -188,35 +211,34 @@ def run(args) -> int:
         args.out = f"{cell.name}.plan.json"
     if args.out:
         write_plan(args.out, p, cell)
-    if args.json:
-        print(json.dumps(plan_document(p, cell)))
-    else:
-        seeds = cell.plan.check_seeds if args.sim_seeds is None else args.sim_seeds
-        result = None
-        if seeds > 0:
-            from cellcal.drivers.sim.plan_check import simulate_plan  # noqa: PLC0415
+    blocked = _blocked_paths(cell, p)
+    seeds = cell.plan.check_seeds if args.sim_seeds is None else args.sim_seeds
+    dn = design_noise(cell, robot_error)
+    result = None
+    if seeds > 0:
+        from cellcal.drivers.sim.plan_check import simulate_plan  # noqa: PLC0415
 
-            # under the noise designed for: with --robot-error-mm 0.1 the check had been
-            # made with the data sheet's 0.03 mm beside a prediction for 0.1 (an outside audit)
-            dn = design_noise(cell, robot_error).noise
-            result = simulate_plan(cell, [pp.T_base_flange for pp in p.poses], seeds=seeds,
-                                   hold=held, robot=(dn.robot_position_m,
-                                                     dn.robot_orientation_rad))
+        # under the noise designed for: with --robot-error-mm 0.1 the check had been made
+        # with the data sheet's 0.03 mm beside a prediction for 0.1 (an outside audit)
+        result = simulate_plan(cell, [pp.T_base_flange for pp in p.poses], seeds=seeds,
+                               hold=held, robot=(dn.noise.robot_position_m,
+                                                 dn.noise.robot_orientation_rad))
+    if args.json:
+        # the plan file's object and what the people's summary says beside it (CI could see
+        # no more than target_met; an outside audit)
+        print(json.dumps({**plan_document(p, cell), "margin": margin, "held": held,
+                          "noise_designed_for": {**dn.noise.to_dict(),
+                                                 "robot_source": dn.robot_source},
+                          "time_s": round(plan_time(cell, p).total_s, 1),
+                          "paths_refused": blocked, "check": _check_dict(result)}))
+    else:
         print(summary(p, cell.name, (cell.plan.target_std_mm, cell.plan.target_std_deg),
                       margin=margin, held=held, blind_dirs=blind_dirs,
-                      time_text=plan_time(cell, p).text(),
-                      noise_text=design_noise(cell, robot_error).text(), check=result))
+                      time_text=plan_time(cell, p).text(), noise_text=dn.text(),
+                      check=result))
         if args.out:
             print(f"plan written to {args.out}; run it with `cellcal calibrate --config "
                   f"{args.config} --plan {args.out}`")
-    # the paths between the poses, as the calibration checks them before anything moves (a
-    # plan this called reached was refused there: "the sensor body leaves the workspace box";
-    # an outside audit). From home: the way to home depends on where the arm will be.
-    from cellcal import paths  # noqa: PLC0415
-
-    waypoints = [paths.Waypoint("home", p.home.T_base_flange, p.home.q)] + [
-        paths.Waypoint(f"pose #{pp.id}", pp.T_base_flange, pp.q) for pp in p.poses]
-    blocked = paths.check_cell_run(cell, p.home.q, waypoints)[0] if p.home.q is not None else []
     for problem in blocked:
         print(f"cellcal plan: {problem}: `cellcal calibrate` will refuse this plan; another "
               "--seed gives other poses", file=sys.stderr)

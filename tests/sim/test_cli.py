@@ -48,6 +48,10 @@ def test_plan_json_and_a_point_sensors_beam_rotation_is_not_a_failure(cells_dir,
     assert rc == 0            # only what a point sensor cannot see is left open
     assert data["predicted_std"]["orientation"][2] is None
     assert "beam" in data["unobservable"][0]["text"]
+    # what the people's summary says beside the plan (CI had seen only target_met)
+    assert data["noise_designed_for"]["robot_source"] == "data sheet"
+    assert data["time_s"] > 0 and data["paths_refused"] == [] and data["held"] == []
+    assert data["check"]["solved"] > 0 and len(data["check"]["spread_position_m"]) == 3
 
 
 def test_plan_bad_input_is_one_line(cells_dir, tmp_path, capsys):
