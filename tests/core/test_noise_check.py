@@ -262,3 +262,19 @@ def test_a_robot_error_ten_times_the_sensor_noise_is_estimated_not_lost():
         res = solve(ds)
         assert 0.05e-3 < res.model_noise.robot_position_m < 0.2e-3, (seed, res.model_noise)
         assert res.model_noise.sensor_m < 3e-5, (seed, res.model_noise)
+
+
+def test_the_fit_is_the_minimum_under_the_noise_it_reports():
+    # robot 0.1 mm, ten times the sensor's noise, no statement: the per-pose model's fit ran
+    # under the noise estimated at the plain fit and reported the one estimated at its end; its
+    # rotations were 1.2-1.8 times their one-sigma (rms over 30 sets), where the same noise
+    # given gave 0.9. It is refitted under its own estimate until that stays.
+    zs = []
+    for seed in range(30):
+        ds = make_dataset(kind="stripe", n_poses=20, n_points=30, seed=seed,
+                          noise=NoiseModel(1e-5, 1e-4, 2e-5), header_noise=False)
+        res = solve(ds)
+        sd = np.array(res.std_position_larger + res.std_orientation_larger, dtype=float)
+        zs.append(pose_error(ds, res.sensor_pose)[2] / sd)
+    rms = np.sqrt(np.mean(np.array(zs) ** 2, axis=0))
+    assert np.all(rms < 1.3), rms
