@@ -245,3 +245,37 @@ def characteristic_lengths(problem: Problem, batch: Batch, state: State) -> np.n
         p_ref = points_in_reference_frame(batch, state.X)[batch.mask]
         L[6:8] = max(float(median(np.linalg.norm(p_ref, axis=1))), 1e-3)
     return L[problem.free]
+
+
+NOISE_MOVED = 0.1         # a noise estimate this share off the one a fit ran under: refitted,
+NOISE_ROUNDS = 3          # at most this many times, until the estimate stays
+
+
+def at_its_own_noise(problem: Problem, batch: Batch, fit: LocalFit, ran_under: NoiseModel):
+    """``fit`` (whose state is the minimum under ``ran_under``, its noise estimated at the end)
+    refitted under its own noise, held, and estimated again until the estimate stays (at most
+    ``NOISE_ROUNDS`` times), where it differs from ``ran_under`` by more than ``NOISE_MOVED``
+    in some component; else, or where a refit does not converge, ``fit`` as it was. The
+    one-sigma is the estimate's, and so must the minimum be: with a robot error ten times the
+    sensor's the rotations were 1.2-1.8 times their one-sigma, 0.9 with the same noise given."""
+    if not fit.converged or not _moved(fit.noise, ran_under):
+        return fit
+    state, noise = fit.state, fit.noise
+    for _ in range(NOISE_ROUNDS):
+        again = local_fit(problem, batch, state, noise, False, max_iter=40, loss0="tukey")
+        if not again.converged or len(again.obs.unobservable) > len(fit.obs.unobservable):
+            return fit
+        moved_to = reestimate(problem, batch, again.linearization(problem, batch), noise)
+        if not _moved(moved_to, noise):
+            return again            # a fixed point: the minimum under the noise it gives
+        state, noise = again.state, moved_to
+    # a noise that keeps moving is a model the data do not fit (a stripe 3 % long: chased,
+    # the estimate ran away, three directions were lost and the scale no longer named)
+    return fit
+
+
+def _moved(a: NoiseModel, b: NoiseModel) -> bool:
+    """Whether a component of ``a`` differs from ``b``'s by more than ``NOISE_MOVED``."""
+    return any(abs(x - y) > NOISE_MOVED * max(x, y) for x, y in (
+        (a.sensor_m, b.sensor_m), (a.robot_position_m, b.robot_position_m),
+        (a.robot_orientation_rad, b.robot_orientation_rad)))

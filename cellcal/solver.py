@@ -23,7 +23,8 @@ from cellcal.candidates import (Candidate, ambiguity, hold_pure_rotations, inlie
 from cellcal.dataset import Dataset, Sample
 from cellcal.diagnostics import finish_diagnostics, implausible_noise
 from cellcal.errors import SolveError
-from cellcal.local_fit import LocalFit, converged_or_start, local_fit, reestimate
+from cellcal.local_fit import (LocalFit, at_its_own_noise, converged_or_start, local_fit,
+                               reestimate)
 from cellcal.model import Batch, Problem, State, residuals
 from cellcal.noise import NoiseModel
 from cellcal.noise_check import (check_stated, estimate_degrees_of_freedom,
@@ -334,7 +335,7 @@ def _solve(dataset: Dataset, method: str, noise: NoiseModel | None, global_start
             fits["model"] = converged_or_start(problem, sub, local_fit(
                 problem, sub, plain.state, start_noise, True, max_iter=40, loss0="tukey"),
                 plain, start_noise, True)
-            fits["model"] = _at_its_noise(problem, sub, fits["model"], start_noise)
+            fits["model"] = at_its_own_noise(problem, sub, fits["model"], start_noise)
             if stated is not None:
                 # the statement tested on the fit it weights (what its test assumes); it stands
                 # when the residuals do not reject it (its one-sigma: ``NoiseCheck.raised``)
@@ -383,40 +384,6 @@ def _solve(dataset: Dataset, method: str, noise: NoiseModel | None, global_start
     if res.clutter or res.failure:      # a fit to clutter has no rival worth naming
         res.ambiguous, res.alternatives = "", []
     return res
-
-
-NOISE_MOVED = 0.1         # a noise estimate this share off the one a fit ran under: refitted,
-NOISE_ROUNDS = 3          # at most this many times, until the estimate stays
-
-
-def _at_its_noise(problem: Problem, batch: Batch, fit: LocalFit, ran_under: NoiseModel):
-    """``fit`` (whose state is the minimum under ``ran_under``, its noise estimated at the end)
-    fitted once more under its own noise, held, where that differs from ``ran_under`` by more
-    than ``NOISE_MOVED`` in some component and the refit converges: the one-sigma is the
-    estimate's, and so must the minimum be (a robot error ten times the sensor's: the rotation
-    one-sigmas 1.2-1.8 times too small, where the same noise given gave 0.9). Refitted and
-    estimated again until the estimate stays (``NOISE_ROUNDS``), else ``fit`` as it was."""
-    if not fit.converged or not _moved(fit.noise, ran_under):
-        return fit
-    state, noise = fit.state, fit.noise
-    for _ in range(NOISE_ROUNDS):
-        again = local_fit(problem, batch, state, noise, False, max_iter=40, loss0="tukey")
-        if not again.converged or len(again.obs.unobservable) > len(fit.obs.unobservable):
-            return fit
-        moved_to = reestimate(problem, batch, again.linearization(problem, batch), noise)
-        if not _moved(moved_to, noise):
-            return again            # a fixed point: the minimum under the noise it gives
-        state, noise = again.state, moved_to
-    # a noise that keeps moving is a model the data do not fit (a stripe 3 % long: chased,
-    # the estimate ran away, three directions were lost and the scale no longer named)
-    return fit
-
-
-def _moved(a: NoiseModel, b: NoiseModel) -> bool:
-    """Whether a component of ``a`` differs from ``b``'s by more than ``NOISE_MOVED``."""
-    return any(abs(x - y) > NOISE_MOVED * max(x, y) for x, y in (
-        (a.sensor_m, b.sensor_m), (a.robot_position_m, b.robot_position_m),
-        (a.robot_orientation_rad, b.robot_orientation_rad)))
 
 
 def _check_radius(res: SolveResult, problem: Problem, batch: Batch, noise: NoiseModel) -> None:
