@@ -191,7 +191,7 @@ def variance_components(Z1: np.ndarray, counts: np.ndarray, P: int, fit_noise: N
         return None
     noise = start or fit_noise
     for _ in range(iterations):
-        sol = _floored_solve(*forms(noise))
+        sol = _floored_solve(*forms(noise), several=bool(np.max(counts, initial=0) > 1))
         if sol is None:
             return None
         theta, se = sol
@@ -345,10 +345,11 @@ def _sfsf(a, Z1, P, W, GG, GJ):
     return np.einsum("n,nij->ij", a ** 2, JJ) + GJW + GJW.T + np.einsum("nki,nkj->ij", W, GG @ W)
 
 
-def _floored_solve(F: np.ndarray, y: np.ndarray):
+def _floored_solve(F: np.ndarray, y: np.ndarray, several: bool = False):
     """``F theta = y`` with each robot variance (entries 1, 2) at least ``FLOOR_SE`` of its
-    standard error; (theta, its standard errors, inf where set) or None when ``F`` is singular
-    or the sensor variance is not positive."""
+    standard error (and, with ``several`` points a pose, a sensor variance below 0 at its
+    floor); (theta, its standard errors, inf where set) or None when ``F`` is singular or the
+    sensor variance is not positive."""
     D = np.sqrt(np.abs(np.diag(F))) + 1e-300
     with np.errstate(divide="ignore", invalid="ignore"):       # a zero row: None below
         Fs = F / np.outer(D, D)
@@ -363,11 +364,12 @@ def _floored_solve(F: np.ndarray, y: np.ndarray):
     cov = 2.0 * Fs_inv / np.outer(D, D)
     floor = FLOOR_SE * np.sqrt(np.maximum(np.diag(cov), 0.0))
     theta, fixed = _set_low(F, y, 0.5 * cov @ y, floor)     # F^-1 y, then the floors
-    if np.isfinite(theta[0]) and theta[0] <= 0:
+    if several and np.isfinite(theta[0]) and theta[0] <= 0:
         # a sensor part the robot's leaves nothing of (a robot error ten times the sensor's
         # noise: the sensor variance, a small difference of large numbers, came out below 0,
         # the estimate was given up and the robot's 0.1 mm with it) is set at its floor and
-        # the robot parts solved beside it
+        # the robot parts solved beside it; only with several points a pose (one reading a
+        # pose, turned nowhere, gave a point sensor a robot error of 45 mm this way)
         sensor = max(floor[0], SENSOR_FLOOR_M ** 2)
         theta, fixed = _set_low(F, y, theta, floor, {0: sensor})
     if not np.all(np.isfinite(theta)) or theta[0] <= 0:
