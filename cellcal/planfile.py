@@ -72,7 +72,9 @@ def _changed(data: dict, cell) -> str:
     now = fingerprint_settings(cell)
     parts = []
     for name in FINGERPRINT_FIELDS:
-        if was.get(name) != now[name]:
+        if name not in was:         # a field an earlier cellcal did not fingerprint
+            parts.append(f"{name} not recorded in the plan, made by an earlier cellcal")
+        elif was.get(name) != now[name]:
             a, b = json.dumps(was.get(name)), json.dumps(now[name])
             parts.append(f"{name} {a} in the plan, {b} now" if len(a) + len(b) <= 80
                          else f"{name} differs")
