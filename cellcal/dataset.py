@@ -316,10 +316,36 @@ def _text(path: str, lineno: int, line: bytes) -> str:
         raise DatasetError(path, lineno, None, "not UTF-8 text") from None
 
 
+class _Constant(float):
+    """A NaN / Infinity read from a line, kept to name its field (they are not JSON)."""
+
+
 def _loads(path: str, lineno: int, text: str) -> Any:
-    def no_constants(name):  # NaN / Infinity are not JSON
-        raise DatasetError(path, lineno, None, f"{name} is not a finite number")
-    return json.loads(text, parse_constant=no_constants)
+    found: list[str] = []
+
+    def keep(name):
+        found.append(name)
+        return _Constant("nan")
+    obj = json.loads(text, parse_constant=keep)
+    if found:
+        field = _field_of_constant(obj)
+        raise DatasetError(path, lineno, field, f"{found[0]} is not a finite number")
+    return obj
+
+
+def _field_of_constant(obj: Any, where: str = "") -> str | None:
+    """The dotted / indexed name of the first ``_Constant`` in ``obj`` (``flange[2]``,
+    ``noise.sensor``), None when there is none."""
+    if isinstance(obj, _Constant):
+        return where or None
+    items = obj.items() if isinstance(obj, dict) else enumerate(obj) \
+        if isinstance(obj, list) else ()
+    for k, v in items:
+        name = f"{where}[{k}]" if isinstance(k, int) else (f"{where}.{k}" if where else k)
+        hit = _field_of_constant(v, name)
+        if hit:
+            return hit
+    return None
 
 
 def _lines(raw: bytes) -> list[tuple[int, memoryview, bytes]]:

@@ -89,6 +89,13 @@ def test_nan_is_an_error(tmp_path):
     bad = json.dumps(SAMPLE).replace("0.01", "NaN", 1)
     err = field_error(tmp_path, [HEADER, bad, SAMPLE])
     assert err.line == 2 and "finite" in str(err)
+    # the field is named too, as for any bad value (it had been the line alone; an audit)
+    where = next(k for k, v in SAMPLE.items() if "0.01" in json.dumps(v))
+    assert err.field is not None and err.field.startswith(where), err.field
+    header = json.dumps(HEADER).replace('"offset": 0.1', '"offset": Infinity')
+    err = field_error(tmp_path, [header, SAMPLE])
+    assert (err.line, err.field) == (1, "reference.offset")
+    assert "Infinity is not a finite number" in str(err)
 
 
 def test_not_the_format(tmp_path):
