@@ -102,6 +102,7 @@ def fingerprint_of(settings: dict) -> str:
 
 def fingerprint(cell) -> str:
     """``sha256:<hex>`` of the fields in ``FINGERPRINT_FIELDS``: the robot, the sensor's
-    geometry, the noise designed for, the reference and the limits a plan was checked against. The tool frame is left
-    out, so a plan stays valid across a recalibration of the same cell."""
+    geometry, the noise designed for, the reference and the limits a plan was checked against.
+    The tool frame is left out, so a plan stays valid across a recalibration of the same
+    cell."""
     return fingerprint_of(fingerprint_settings(cell))

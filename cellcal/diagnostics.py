@@ -24,6 +24,7 @@ from cellcal.distortion import sensor_distortions
 from cellcal.linearization import AffineLinearization, affine, linearize, moments
 from cellcal.model import Batch, Problem, State
 from cellcal.segment import EMPTY_POSE
+from cellcal.units_check import ROBOT_LIMIT_M, ROBOT_LIMIT_RAD, SENSOR_LIMIT_M
 
 TREND_SHARE = 0.5       # a trend explaining more than half the variance ...
 TREND_EXCESS = 3.0      # ... and larger than this many times the model's robot part
@@ -253,11 +254,6 @@ def _disagreement(res) -> None:
                             "every component: the noise model may be pessimistic")
 
 
-ROBOT_LIMIT_M = 0.002               # a per-pose robot error beyond these (a UR repeats to
-ROBOT_LIMIT_RAD = np.radians(1.0)   # 0.03-0.1 mm) says the flange poses do not fit the points,
-SENSOR_LIMIT_M = {"stripe": 0.001,  # as a sensor noise beyond these does (a profiler's is
-                  "cloud": 0.005,   # 1-50 um, a camera's up to a few mm at a metre, a
-                  "point": 0.005}   # distance sensor's up to 1-3 mm by time of flight)
 
 
 def implausible_noise(noise, sensor_kind: str) -> str:

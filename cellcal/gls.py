@@ -190,8 +190,9 @@ def variance_components(Z1: np.ndarray, counts: np.ndarray, P: int, fit_noise: N
     if forms is None:
         return None
     noise = start or fit_noise
+    several = bool(np.max(counts, initial=0) > 1)
     for _ in range(iterations):
-        sol = _floored_solve(*forms(noise), several=bool(np.max(counts, initial=0) > 1))
+        sol = _floored_solve(*forms(noise), several=several)
         if sol is None:
             return None
         theta, se = sol

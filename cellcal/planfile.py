@@ -137,9 +137,9 @@ def home_notice(plan: Plan, cell) -> str:
 def read_plan(path: str | Path, cell=None, missing: str = "no such file",
               mismatch: str | None = None, purpose: str | None = "calibrate") -> Plan:
     """Read a plan file; with ``cell``, check it was made for this cell (``ConfigError``
-    naming the file and what differs, after ``mismatch`` when given), and with ``purpose`` that it
-    was made for that (a file without one is a calibration's). ``missing`` is the message for
-    a file not there."""
+    naming the file and what differs, after ``mismatch`` when given), and with ``purpose``
+    that it was made for that (a file without one is a calibration's). ``missing`` is the
+    message for a file not there."""
     path = str(path)
     try:
         with open(path, encoding="utf-8") as f:

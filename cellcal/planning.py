@@ -320,9 +320,7 @@ def build_pool(cell: CellConfig, *, n_candidates: Optional[int] = None,
 
     q, reachable, within = arm.ik_nearest_batch(T_bf, home.q)
     manip = np.where(within, arm.manipulability_batch(q), 0.0)
-    box = cell.limits.workspace
-    pos = T_bf[:, :3, 3]
-    in_box = np.all((pos >= np.array(box.min)) & (pos <= np.array(box.max)), axis=1)
+    in_box = _in_box(cell, T_bf[:, :3, 3])
     pts, ok, sure = _hits(cell, rays, ref, T_cs)
     seen = sure.sum(axis=1) >= MIN_POINTS[kind]
     passes = [reachable, within, manip >= cell.limits.min_singularity, in_box, seen]
@@ -449,6 +447,13 @@ def plan(cell: CellConfig, *, T_base_flange_home: Optional[Pose] = None, q_home=
                 met, pool.home, obs, hold=hold_for(cell, hold))
 
 
+def _in_box(cell: CellConfig, pos: np.ndarray) -> np.ndarray:
+    """(k,) whether each flange position ``pos (k, 3)`` (m, base frame) is in
+    ``limits.workspace``."""
+    box = cell.limits.workspace
+    return np.all((pos >= np.array(box.min)) & (pos <= np.array(box.max)), axis=1)
+
+
 def check_pool(cell: CellConfig, pool, need: int) -> None:
     """A ``PlanError`` when fewer than ``need`` of ``pool``'s candidates passed the checks:
     the counts per check, and a home outside ``limits.workspace`` named."""
@@ -458,7 +463,7 @@ def check_pool(cell: CellConfig, pool, need: int) -> None:
     box = cell.limits.workspace
     t = pool.home.T_base_flange.t
     home = ""
-    if np.any(t < np.array(box.min)) or np.any(t > np.array(box.max)):
+    if not _in_box(cell, t[None])[0]:
         home = (f"; the home pose itself is outside limits.workspace (the flange at "
                 f"[{t[0]:.3f}, {t[1]:.3f}, {t[2]:.3f}] m, the box {list(box.min)} to "
                 f"{list(box.max)})")

@@ -61,14 +61,17 @@ class PoseShape:
     distances: np.ndarray | None = None   # each point's distance from the shape (m)
 
 
+SURFACES = ("plane", "sphere")   # a camera's shapes; a stripe's are curves
+
+
 def min_share(shape: str) -> float:
     """The smallest share of a pose's points a found ``shape`` holds."""
-    return MIN_SHARE_SURFACE if shape in ("plane", "sphere") else MIN_SHARE
+    return MIN_SHARE_SURFACE if shape in SURFACES else MIN_SHARE
 
 
 def needed_text(shape: str) -> str:
     """What a found ``shape`` holds of a pose's points at least, in words."""
-    points = f" and {MIN_SURFACE_POINTS} points" if shape in ("plane", "sphere") else ""
+    points = f" and {MIN_SURFACE_POINTS} points" if shape in SURFACES else ""
     return f"{min_share(shape):.1%} of them{points}"
 
 
@@ -174,7 +177,7 @@ class _Model:
         self.min_share = min_share(shape)
         # a surface also holds ``MIN_SURFACE_POINTS`` (or half the pose's points): speckle
         # alone gave a best sphere of up to 14 of 600 points (2.3 %)
-        self.min_points = MIN_SURFACE_POINTS if shape in ("plane", "sphere") else 0
+        self.min_points = MIN_SURFACE_POINTS if shape in SURFACES else 0
 
     def needed(self, n: int) -> float:
         """The inliers a found shape holds among a pose's ``n`` points, at least."""

@@ -99,7 +99,7 @@ def _nothing_found(dataset: Dataset, shapes, skipped) -> ClutterError:
     """The error for a dataset none of whose poses keeps a point: where a best shape was found
     on too small a share of a pose's points, that share and what to do."""
     shape = shapes[0].shape if shapes else "surface"
-    small = [s for s in skipped if s.reason.startswith("the best")]
+    small = [s for s in skipped if s.params]     # a best shape, on too few of the points
     if not small:
         return ClutterError(f"{dataset.path}: mostly clutter: no pose shows the expected "
                             f"{shape} (all {len(skipped)} poses left out)")

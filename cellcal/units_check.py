@@ -18,6 +18,11 @@ from cellcal.references import SPHERE_RADIUS_MAX_M
 TOOL_REACH_M = {"flange": 1.0, "cell": 10.0}   # a sensor pose farther than this from its parent
 CELL_REACH_M = 5.0        # a reference, home flange pose or range beyond this: another unit
 TWO_PI = 2.0 * math.pi + 1e-9
+ROBOT_LIMIT_M = 0.002               # a per-pose robot error beyond these (a UR repeats to
+ROBOT_LIMIT_RAD = np.radians(1.0)   # 0.03-0.1 mm) says the flange poses do not fit the points,
+SENSOR_LIMIT_M = {"stripe": 0.001,  # as a sensor noise beyond these does (a profiler's is
+                  "cloud": 0.005,   # 1-50 um, a camera's up to a few mm at a metre, a
+                  "point": 0.005}   # distance sensor's up to 1-3 mm by time of flight)
 
 
 def units_plausible(cell, path: str) -> None:
@@ -69,13 +74,12 @@ def units_plausible(cell, path: str) -> None:
 
 
 def _noise_plausible(cell, path: str) -> None:
-    """A noise beyond any sensor's or arm's (the solver's own limits,
-    ``cellcal.diagnostics``): another unit. A sensor noise of 0.01 (10 mm) had ended as
+    """A noise beyond any sensor's or arm's (the limits the solver's diagnostics judge its
+    estimates by, too): another unit. A sensor noise of 0.01 (10 mm) had ended as
     "frozen registers ... or a sensor looking at nothing" (an outside audit)."""
-    from cellcal.diagnostics import ROBOT_LIMIT_M, ROBOT_LIMIT_RAD, SENSOR_LIMIT_M  # noqa: PLC0415
-
     kind = cell.sensor.kind
-    checks = (("sensor.noise_m", cell.sensor.noise_m, SENSOR_LIMIT_M[kind], f"a {kind} sensor's"),
+    checks = (("sensor.noise_m", cell.sensor.noise_m, SENSOR_LIMIT_M[kind],
+               f"a {kind} sensor's"),
               ("robot.repeatability_m", cell.robot.repeatability_m, ROBOT_LIMIT_M, "an arm's"))
     for fld, v, limit, whose in checks:
         if v > limit:

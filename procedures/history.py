@@ -63,7 +63,8 @@ def append(config_path: str | Path, entry: dict) -> Path:
 
 def record_calibration(config_path, spec: dict, ok: bool, written_back: bool, dataset) -> Path:
     return append(config_path, {"kind": "calibrate", "pose": [float(x) for x in spec["sensor_pose"]],
-                                "std": spec.get("std_larger") or spec.get("std"), "rms": spec.get("rms"), "ok": bool(ok),
+                                "std": spec.get("std_larger") or spec.get("std"),
+                                "rms": spec.get("rms"), "ok": bool(ok),
                                 "written_back": bool(written_back),
                                 "dataset": str(Path(dataset).resolve()),
                                 "robot_noise": _robot_noise(spec)})

@@ -9,7 +9,6 @@ Units: m and rad.
 from __future__ import annotations
 
 import os
-
 from datetime import datetime
 from pathlib import Path
 from typing import Optional

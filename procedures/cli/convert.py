@@ -7,10 +7,10 @@ C`` (mm, deg), ``--abb x y z q1 q2 q3 q4`` (mm, quaternion w x y z), ``--rpy x y
 Every number may be negative in any float syntax (``-1.2e-16``, as ``--json`` prints them), so
 the command's own output can be fed back. Input no pose can have is refused with the option and
 the likely slip (exit 2, as every bad option): a number that is not finite; a position in metres
-beyond any robot's reach (``REACH_M``: millimetres given?), or in millimetres beyond it;
-a UR rotation vector longer than 2 pi
-(degrees given?); a ``--matrix`` whose bottom row is not 0 0 0 1 or whose rotation part is not a
-rotation (sheared, scaled, a reflection). Nothing that is not finite is ever printed.
+beyond any robot's reach (``REACH_M``: millimetres given?), or in millimetres beyond it; a
+UR rotation vector longer than 2 pi (degrees given?); a ``--matrix`` whose bottom row is not
+0 0 0 1 or whose rotation part is not a rotation (sheared, scaled, a reflection). Nothing that
+is not finite is ever printed.
 """
 
 from __future__ import annotations

@@ -76,7 +76,7 @@ def promise_lines(p, targets: tuple[float, float], margin: float, held: list[str
     return lines
 
 
-def _simulated_over(p, targets, margin: float, held: list[str], blind_rz: bool,
+def _simulated_over(targets, margin: float, held: list[str], blind_rz: bool,
                     check) -> list[str]:
     """The parts (position, orientation) whose simulated spread is above the plan's promise by
     more than twice the spread's own sampling error (``1 / sqrt(2 n)`` of it, n runs)."""
@@ -143,7 +143,7 @@ def summary(p, cell_name: str, targets: tuple[float, float], *, margin: float = 
         lines.append("prediction against the target:")
     lines += promise_lines(p, targets, margin, list(held), bool(blind_dirs), check)
     verdict = "reached" if p.target_met else "NOT reached"
-    over = _simulated_over(p, targets, margin, list(held), bool(blind_dirs), check)
+    over = _simulated_over(targets, margin, list(held), bool(blind_dirs), check)
     if p.target_met and over:
         # "reached" beside a simulated spread above the promise read as a contradiction
         verdict += (f" by the prediction, but the simulated spread is above the promise in "

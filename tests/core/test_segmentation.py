@@ -87,8 +87,9 @@ def test_camera_sphere_on_a_twentieth_of_the_view_is_solved_not_called_clutter()
 def test_camera_small_sphere_in_a_wide_view_keeps_every_pose():
     """A 50 degree view: the sphere is 15-20 % of each pose's points (some poses under 10 %),
     the rest background plane and speckle. Every pose's sphere is found (three-point samples,
-    as many as the share needs, a surface holding 2.5 % of a pose's points and 30 counts) and keeps its
-    points: with four-point samples, 600 at most and 10 % asked, poses were left out."""
+    as many as the share needs, a surface holding 2.5 % of a pose's points and 30 counts) and
+    keeps its points: with four-point samples, 600 at most and 10 % asked, poses were left
+    out."""
     ds = add_background_cloud(make_dataset(seed=0, kind="cloud", reference="sphere",
                                            n_points=100, n_poses=15, initial_error=(0.01, 5.0),
                                            reference_error=(0.01, 0.0)),

@@ -204,6 +204,6 @@ def test_reached_says_when_the_simulation_contradicts_it():
     promise = 0.05e-3 * 0.85
     far = SimpleNamespace(solved=30, spread=np.array([1.4 * promise] + [1e-6] * 5))
     near = SimpleNamespace(solved=30, spread=np.array([1.1 * promise] + [1e-6] * 5))
-    assert _simulated_over(None, (0.05, 0.02), 0.15, [], False, far) == ["position"]
-    assert _simulated_over(None, (0.05, 0.02), 0.15, [], False, near) == []
-    assert _simulated_over(None, (0.05, 0.02), 0.15, ["position"], False, far) == []
+    assert _simulated_over((0.05, 0.02), 0.15, [], False, far) == ["position"]
+    assert _simulated_over((0.05, 0.02), 0.15, [], False, near) == []
+    assert _simulated_over((0.05, 0.02), 0.15, ["position"], False, far) == []
